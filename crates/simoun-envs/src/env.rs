@@ -1,0 +1,182 @@
+//! The environment trait and the values that cross it.
+
+use crate::EnvError;
+
+/// A box of continuous actions; every task in this crate uses `[-1, 1]^dim`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionSpec {
+    /// Number of action values.
+    pub dim: usize,
+    /// Lower bound of each value.
+    pub low: f32,
+    /// Upper bound of each value.
+    pub high: f32,
+}
+
+impl ActionSpec {
+    /// Checks length, NaN and bounds, naming the task in the error.
+    pub fn validate(&self, task: &str, action: &[f32]) -> Result<(), EnvError> {
+        if action.len() != self.dim {
+            return Err(EnvError::ActionLength {
+                task: task.into(),
+                expected: self.dim,
+                got: action.len(),
+            });
+        }
+        for (index, &value) in action.iter().enumerate() {
+            if !(value >= self.low && value <= self.high) {
+                return Err(EnvError::ActionOutOfBounds {
+                    task: task.into(),
+                    index,
+                    value,
+                    low: self.low,
+                    high: self.high,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What kind of observation an environment produces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObservationKind {
+    /// Stacks of `frames` RGB images, channel-first, `3 x height x width` each.
+    Pixels {
+        /// Frames per observation (1 without frame stacking).
+        frames: usize,
+        /// Image height.
+        height: usize,
+        /// Image width.
+        width: usize,
+    },
+    /// A flat state vector of `dim` values.
+    State {
+        /// Length of the vector.
+        dim: usize,
+    },
+}
+
+/// Static facts about an environment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvSpec {
+    /// Task name, e.g. `cartpole-swingup`.
+    pub name: String,
+    /// The action box.
+    pub action: ActionSpec,
+    /// The observation shape.
+    pub observation: ObservationKind,
+    /// Steps after which an episode is truncated (counting this env's own steps).
+    pub max_episode_steps: usize,
+}
+
+/// A stack of RGB frames, `[frames, 3, height, width]`, u8, top row first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Pixels {
+    /// Number of frames in the stack.
+    pub frames: usize,
+    /// Image height.
+    pub height: usize,
+    /// Image width.
+    pub width: usize,
+    /// The bytes, frame-major then channel-first.
+    pub data: Vec<u8>,
+}
+
+impl Pixels {
+    /// Bytes of one frame.
+    pub fn frame_len(&self) -> usize {
+        3 * self.height * self.width
+    }
+
+    /// The `i`-th frame of the stack (0 = oldest).
+    pub fn frame(&self, i: usize) -> &[u8] {
+        let n = self.frame_len();
+        &self.data[i * n..(i + 1) * n]
+    }
+
+    /// The newest frame.
+    pub fn latest(&self) -> &[u8] {
+        self.frame(self.frames - 1)
+    }
+}
+
+/// One observation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Observation {
+    /// Rendered frames.
+    Pixels(Pixels),
+    /// The proprioceptive state vector (dm_control's observation dict, flattened in order).
+    State(Vec<f32>),
+}
+
+impl Observation {
+    /// The pixels, if this is a pixel observation.
+    pub fn pixels(&self) -> Option<&Pixels> {
+        match self {
+            Observation::Pixels(p) => Some(p),
+            Observation::State(_) => None,
+        }
+    }
+
+    /// The state vector, if this is a state observation.
+    pub fn state(&self) -> Option<&[f32]> {
+        match self {
+            Observation::State(s) => Some(s),
+            Observation::Pixels(_) => None,
+        }
+    }
+}
+
+/// The outcome of one `step`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The observation after the step.
+    pub observation: Observation,
+    /// Reward of the step (summed over repeats under action repeat).
+    pub reward: f64,
+    /// The episode ended in a terminal state (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut by the time limit (bootstrapping continues).
+    pub truncated: bool,
+    /// dm_control's discount of the step (1.0 except at a terminal state).
+    pub discount: f64,
+}
+
+impl Step {
+    /// True when the episode is over for either reason.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// A reinforcement-learning environment with a gymnasium-like interface.
+pub trait Env {
+    /// Static facts: name, action box, observation shape, episode length.
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts an episode. `Some(seed)` re-seeds the environment's generator (same seed,
+    /// same episode); `None` continues its stream.
+    fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError>;
+
+    /// Applies one action; errors on a malformed action or when no episode is running.
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+
+    /// Renders the current state as one RGB frame of the observation size, for videos.
+    fn render(&mut self) -> Result<Pixels, EnvError>;
+}
+
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn spec(&self) -> &EnvSpec {
+        (**self).spec()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        (**self).step(action)
+    }
+    fn render(&mut self) -> Result<Pixels, EnvError> {
+        (**self).render()
+    }
+}

@@ -1,0 +1,16 @@
+//! Pixel RL environments for simoun.
+//!
+//! One [`Env`] trait, gymnasium-like (`reset(seed)`, `step(action)` with terminated and
+//! truncated kept apart), implemented by the DeepMind Control Suite tasks on mujoco-rs
+//! ([`dmc`], feature `dmc`) and composable with the [`wrappers`] (action repeat, frame
+//! stacking). The agent, replay and trainer see only the trait.
+
+mod env;
+mod error;
+pub mod wrappers;
+
+#[cfg(feature = "dmc")]
+pub mod dmc;
+
+pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Pixels, Step};
+pub use error::EnvError;

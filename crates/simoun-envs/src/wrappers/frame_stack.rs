@@ -1,0 +1,103 @@
+//! Stacks the last `k` frames into one observation.
+
+use crate::{Env, EnvError, EnvSpec, Observation, ObservationKind, Pixels, Step};
+use std::collections::VecDeque;
+
+/// Keeps the last `k` frames; at an episode's start the first frame is repeated `k` times,
+/// as DrQ's and CURL's frame-stack wrappers do.
+pub struct FrameStack<E: Env> {
+    inner: E,
+    k: usize,
+    frames: VecDeque<Vec<u8>>,
+    spec: EnvSpec,
+    height: usize,
+    width: usize,
+}
+
+impl<E: Env> FrameStack<E> {
+    /// Wraps a pixel environment that yields single frames; `k` must be at least 1.
+    pub fn new(inner: E, k: usize) -> Result<Self, EnvError> {
+        if k == 0 {
+            return Err(EnvError::InvalidOption {
+                option: "frame_stack",
+                reason: "must be at least 1".into(),
+            });
+        }
+        let ObservationKind::Pixels {
+            frames: 1,
+            height,
+            width,
+        } = inner.spec().observation
+        else {
+            return Err(EnvError::InvalidOption {
+                option: "frame_stack",
+                reason: "the wrapped environment must produce single pixel frames".into(),
+            });
+        };
+        let mut spec = inner.spec().clone();
+        spec.observation = ObservationKind::Pixels {
+            frames: k,
+            height,
+            width,
+        };
+        Ok(Self {
+            inner,
+            k,
+            frames: VecDeque::with_capacity(k),
+            spec,
+            height,
+            width,
+        })
+    }
+
+    fn stacked(&self) -> Observation {
+        let mut data = Vec::with_capacity(self.k * 3 * self.height * self.width);
+        for f in &self.frames {
+            data.extend_from_slice(f);
+        }
+        Observation::Pixels(Pixels {
+            frames: self.k,
+            height: self.height,
+            width: self.width,
+            data,
+        })
+    }
+
+    fn latest_frame(obs: Observation) -> Vec<u8> {
+        match obs {
+            Observation::Pixels(p) => p.data,
+            Observation::State(_) => unreachable!("checked pixel observations at construction"),
+        }
+    }
+}
+
+impl<E: Env> Env for FrameStack<E> {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
+        let first = Self::latest_frame(self.inner.reset(seed)?);
+        self.frames.clear();
+        for _ in 0..self.k {
+            self.frames.push_back(first.clone());
+        }
+        Ok(self.stacked())
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        let mut step = self.inner.step(action)?;
+        let frame = Self::latest_frame(std::mem::replace(
+            &mut step.observation,
+            Observation::State(Vec::new()),
+        ));
+        self.frames.pop_front();
+        self.frames.push_back(frame);
+        step.observation = self.stacked();
+        Ok(step)
+    }
+
+    fn render(&mut self) -> Result<Pixels, EnvError> {
+        self.inner.render()
+    }
+}

@@ -1,0 +1,7 @@
+//! Environment wrappers: each takes an [`Env`](crate::Env) and is one.
+
+mod action_repeat;
+mod frame_stack;
+
+pub use action_repeat::ActionRepeat;
+pub use frame_stack::FrameStack;
