@@ -128,7 +128,28 @@ impl Observation {
     }
 }
 
-/// The outcome of one `step`.
+/// What one action did, without the observation (which may not be needed, e.g. inside
+/// action repeat, and costs a render).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Reward of the step (summed over repeats under action repeat).
+    pub reward: f64,
+    /// The episode ended in a terminal state (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut by the time limit (bootstrapping continues).
+    pub truncated: bool,
+    /// dm_control's discount of the step (1.0 except at a terminal state).
+    pub discount: f64,
+}
+
+impl Outcome {
+    /// True when the episode is over for either reason.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// The outcome of one `step`, with the observation after it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
     /// The observation after the step.
@@ -151,6 +172,9 @@ impl Step {
 }
 
 /// A reinforcement-learning environment with a gymnasium-like interface.
+///
+/// `step` is `act` then `observe`; the two halves are separate so that wrappers such as
+/// action repeat render only the observation they return.
 pub trait Env {
     /// Static facts: name, action box, observation shape, episode length.
     fn spec(&self) -> &EnvSpec;
@@ -160,7 +184,22 @@ pub trait Env {
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError>;
 
     /// Applies one action; errors on a malformed action or when no episode is running.
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+    fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError>;
+
+    /// The observation of the current state.
+    fn observe(&mut self) -> Result<Observation, EnvError>;
+
+    /// Applies one action and observes the result.
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        let o = self.act(action)?;
+        Ok(Step {
+            observation: self.observe()?,
+            reward: o.reward,
+            terminated: o.terminated,
+            truncated: o.truncated,
+            discount: o.discount,
+        })
+    }
 
     /// Renders the current state as one RGB frame of the observation size, for videos.
     fn render(&mut self) -> Result<Pixels, EnvError>;
@@ -172,6 +211,12 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
         (**self).reset(seed)
+    }
+    fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
+        (**self).act(action)
+    }
+    fn observe(&mut self) -> Result<Observation, EnvError> {
+        (**self).observe()
     }
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         (**self).step(action)

@@ -12,5 +12,5 @@ pub mod wrappers;
 #[cfg(feature = "dmc")]
 pub mod dmc;
 
-pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Pixels, Step};
+pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step};
 pub use error::EnvError;

@@ -28,7 +28,7 @@ pub use task::{Task, TaskInfo};
 pub use tolerance::{Sigmoid, tolerance};
 pub use walker::WalkerWalk;
 
-use crate::{ActionSpec, Env, EnvError, EnvSpec, Observation, ObservationKind, Pixels, Step};
+use crate::{ActionSpec, Env, EnvError, EnvSpec, Observation, ObservationKind, Outcome, Pixels};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use std::path::PathBuf;
@@ -230,7 +230,7 @@ impl DmcEnv {
         camera.render_full(&mut self.physics)
     }
 
-    fn observe(&mut self) -> Result<Observation, EnvError> {
+    fn observation(&mut self) -> Result<Observation, EnvError> {
         match &mut self.camera {
             Some(camera) => Ok(Observation::Pixels(camera.render(&mut self.physics)?)),
             None => Ok(Observation::State(
@@ -259,10 +259,10 @@ impl Env for DmcEnv {
         self.physics.forward_without_actuation();
         self.step_count = 0;
         self.running = true;
-        self.observe()
+        self.observation()
     }
 
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+    fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
         if !self.running {
             return Err(EnvError::NeedsReset {
                 task: self.spec.name.clone(),
@@ -282,13 +282,16 @@ impl Env for DmcEnv {
         self.step_count += 1;
         let truncated = self.step_count as f64 >= self.step_limit;
         self.running = !truncated;
-        Ok(Step {
-            observation: self.observe()?,
+        Ok(Outcome {
             reward,
             terminated: false,
             truncated,
             discount: 1.0,
         })
+    }
+
+    fn observe(&mut self) -> Result<Observation, EnvError> {
+        self.observation()
     }
 
     fn render(&mut self) -> Result<Pixels, EnvError> {

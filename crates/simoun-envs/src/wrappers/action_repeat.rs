@@ -1,6 +1,6 @@
 //! Repeats each action a fixed number of times, summing the rewards.
 
-use crate::{Env, EnvError, EnvSpec, Observation, Pixels, Step};
+use crate::{Env, EnvError, EnvSpec, Observation, Outcome, Pixels};
 
 /// Applies every action `repeat` times (stopping early when the episode ends) and returns
 /// the summed reward; the episode length is counted in agent steps.
@@ -53,24 +53,28 @@ impl<E: Env> Env for ActionRepeat<E> {
         self.inner.reset(seed)
     }
 
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        let mut total = 0.0;
-        let mut discount = 1.0;
-        let mut last = None;
+    fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
+        let mut total = Outcome {
+            reward: 0.0,
+            terminated: false,
+            truncated: false,
+            discount: 1.0,
+        };
         for _ in 0..self.repeat {
-            let step = self.inner.step(action)?;
-            total += step.reward;
-            discount *= step.discount;
-            let done = step.done();
-            last = Some(step);
-            if done {
+            let o = self.inner.act(action)?;
+            total.reward += o.reward;
+            total.discount *= o.discount;
+            total.terminated = o.terminated;
+            total.truncated = o.truncated;
+            if o.done() {
                 break;
             }
         }
-        let mut step = last.expect("repeat >= 1 gives at least one step");
-        step.reward = total;
-        step.discount = discount;
-        Ok(step)
+        Ok(total)
+    }
+
+    fn observe(&mut self) -> Result<Observation, EnvError> {
+        self.inner.observe()
     }
 
     fn render(&mut self) -> Result<Pixels, EnvError> {

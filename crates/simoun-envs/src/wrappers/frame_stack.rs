@@ -1,6 +1,6 @@
 //! Stacks the last `k` frames into one observation.
 
-use crate::{Env, EnvError, EnvSpec, Observation, ObservationKind, Pixels, Step};
+use crate::{Env, EnvError, EnvSpec, Observation, ObservationKind, Outcome, Pixels};
 use std::collections::VecDeque;
 
 /// Keeps the last `k` frames; at an episode's start the first frame is repeated `k` times,
@@ -85,16 +85,18 @@ impl<E: Env> Env for FrameStack<E> {
         Ok(self.stacked())
     }
 
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        let mut step = self.inner.step(action)?;
-        let frame = Self::latest_frame(std::mem::replace(
-            &mut step.observation,
-            Observation::State(Vec::new()),
-        ));
+    /// Steps the inner env and pushes its new frame, so the stack is current whether or
+    /// not the caller observes.
+    fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
+        let outcome = self.inner.act(action)?;
+        let frame = Self::latest_frame(self.inner.observe()?);
         self.frames.pop_front();
         self.frames.push_back(frame);
-        step.observation = self.stacked();
-        Ok(step)
+        Ok(outcome)
+    }
+
+    fn observe(&mut self) -> Result<Observation, EnvError> {
+        Ok(self.stacked())
     }
 
     fn render(&mut self) -> Result<Pixels, EnvError> {

@@ -1,0 +1,121 @@
+//! Pixel environment steps per second: ours against dm_control's, same task, action repeat,
+//! render size, crop and render quality, in one run.
+
+use super::median;
+use anyhow::{Context, Result, bail};
+use simoun_envs::Env;
+use simoun_envs::dmc::{DmcConfig, DmcEnv, task_info};
+use simoun_envs::wrappers::ActionRepeat;
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+/// What `bench env` measures.
+#[derive(Debug, Clone)]
+pub struct EnvBenchArgs {
+    /// Task name.
+    pub task: String,
+    /// Action repeat (`None`: the paper's value for the task).
+    pub action_repeat: Option<usize>,
+    /// Agent steps per repetition.
+    pub steps: usize,
+    /// Timed repetitions after one warm-up.
+    pub repeats: usize,
+    /// The project venv's python, which runs the dm_control side.
+    pub python: PathBuf,
+    /// The repository root (for the reference script).
+    pub root: PathBuf,
+}
+
+/// Runs both sides and prints steps/s and the ratio ours / dm_control.
+pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
+    let info = task_info(&args.task)?;
+    let repeat = args.action_repeat.unwrap_or(info.default_action_repeat);
+    let config = DmcConfig::pixels(&args.task);
+    let ours = ours_steps_per_s(&config, repeat, args.steps, args.repeats)?;
+    let theirs = dm_control_steps_per_s(args, &config, repeat)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "bench env: {} | action repeat {repeat} | render {r}x{r} -> {f}x{f} | quality dmc | {cores} cores | median of {}",
+        args.task,
+        args.repeats,
+        r = config.render_size,
+        f = config.frame_size,
+    );
+    println!("  {:<22} {:>12}", "", "agent steps/s");
+    println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
+    println!("  {:<22} {:>12.1}", "dm_control (Python)", theirs);
+    println!(
+        "  {:<22} {:>12.2}x",
+        "ratio simoun/dm_control",
+        ours / theirs
+    );
+    Ok(())
+}
+
+fn ours_steps_per_s(
+    config: &DmcConfig,
+    repeat: usize,
+    steps: usize,
+    repeats: usize,
+) -> Result<f64> {
+    let mut env = ActionRepeat::new(DmcEnv::new(config)?, repeat)?;
+    let dim = env.spec().action.dim;
+    let mut rng_state = 0x2545_f491_4f6c_dd1du64;
+    let mut action = vec![0.0f32; dim];
+    let mut rates = Vec::new();
+    env.reset(Some(0))?;
+    for _ in 0..=repeats {
+        let start = Instant::now();
+        for _ in 0..steps {
+            for a in &mut action {
+                rng_state ^= rng_state << 13;
+                rng_state ^= rng_state >> 7;
+                rng_state ^= rng_state << 17;
+                *a = (rng_state >> 40) as f32 / (1u64 << 23) as f32 - 1.0;
+            }
+            let step = env.step(&action)?;
+            if step.done() {
+                env.reset(None)?;
+            }
+        }
+        rates.push(steps as f64 / start.elapsed().as_secs_f64());
+    }
+    Ok(median(rates[1..].to_vec()))
+}
+
+fn dm_control_steps_per_s(args: &EnvBenchArgs, config: &DmcConfig, repeat: usize) -> Result<f64> {
+    let script = args.root.join("bench/python/dmc_env_steps.py");
+    let out = Command::new(&args.python)
+        .arg(&script)
+        .args([
+            args.task.clone(),
+            repeat.to_string(),
+            config.render_size.to_string(),
+            config.frame_size.to_string(),
+            args.steps.to_string(),
+            args.repeats.to_string(),
+        ])
+        .env("MUJOCO_GL", "egl")
+        .output()
+        .with_context(|| format!("running {}", args.python.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} failed:\n{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    #[derive(serde::Deserialize)]
+    struct Reply {
+        steps_per_s: Vec<f64>,
+    }
+    let stdout = String::from_utf8(out.stdout)?;
+    let line = stdout
+        .lines()
+        .last()
+        .context("dm_control benchmark printed nothing")?;
+    let reply: Reply =
+        serde_json::from_str(line).context("parsing the dm_control benchmark's output")?;
+    Ok(median(reply.steps_per_s))
+}

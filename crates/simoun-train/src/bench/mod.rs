@@ -1,0 +1,16 @@
+//! `simoun bench`: measurements printed side by side with their references.
+
+mod env_steps;
+
+pub use env_steps::{EnvBenchArgs, bench_env};
+
+/// Median of a non-empty list.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
