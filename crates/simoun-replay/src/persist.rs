@@ -1,0 +1,212 @@
+//! Saving and loading a buffer: a bincode header (magic, format version, config,
+//! counters, element type) followed by the raw arrays, written atomically.
+
+use crate::{ReplayBuffer, ReplayConfig, ReplayError};
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::Path;
+
+const MAGIC: [u8; 8] = *b"SIMOUNRB";
+/// Bumped whenever the on-disk layout changes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Frame values that can be written to disk (u8 pixels, f32 states).
+pub trait Element: Copy + Default {
+    /// Name stored in the header, checked on load.
+    const NAME: &'static str;
+    /// Bytes per value.
+    const SIZE: usize;
+    /// Little-endian bytes of `values` appended to `out`.
+    fn write_le(values: &[Self], out: &mut Vec<u8>);
+    /// Values from little-endian bytes.
+    fn read_le(bytes: &[u8], out: &mut [Self]);
+}
+
+impl Element for u8 {
+    const NAME: &'static str = "u8";
+    const SIZE: usize = 1;
+    fn write_le(values: &[Self], out: &mut Vec<u8>) {
+        out.extend_from_slice(values);
+    }
+    fn read_le(bytes: &[u8], out: &mut [Self]) {
+        out.copy_from_slice(bytes);
+    }
+}
+
+impl Element for f32 {
+    const NAME: &'static str = "f32";
+    const SIZE: usize = 4;
+    fn write_le(values: &[Self], out: &mut Vec<u8>) {
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    fn read_le(bytes: &[u8], out: &mut [Self]) {
+        for (o, b) in out.iter_mut().zip(bytes.chunks_exact(4)) {
+            *o = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    magic: [u8; 8],
+    version: u32,
+    element: String,
+    config: ReplayConfig,
+    slots: u64,
+    total: u64,
+    transitions: u64,
+    open: bool,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> ReplayError + '_ {
+    move |source| ReplayError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn write_chunked<T: Element>(
+    w: &mut impl Write,
+    values: &[T],
+    path: &Path,
+) -> Result<(), ReplayError> {
+    let mut buf = Vec::with_capacity(1 << 20);
+    for chunk in values.chunks((1 << 20) / T::SIZE) {
+        buf.clear();
+        T::write_le(chunk, &mut buf);
+        w.write_all(&buf).map_err(io(path))?;
+    }
+    Ok(())
+}
+
+fn read_chunked<T: Element>(
+    r: &mut impl Read,
+    values: &mut [T],
+    path: &Path,
+) -> Result<(), ReplayError> {
+    let mut buf = vec![0u8; 1 << 20];
+    for chunk in values.chunks_mut((1 << 20) / T::SIZE) {
+        let bytes = &mut buf[..chunk.len() * T::SIZE];
+        r.read_exact(bytes).map_err(|e| ReplayError::Format {
+            path: path.to_path_buf(),
+            reason: format!("truncated file ({e})"),
+        })?;
+        T::read_le(bytes, chunk);
+    }
+    Ok(())
+}
+
+impl<T: Element> ReplayBuffer<T> {
+    /// Writes the buffer to `path` atomically (a temporary file renamed over it), so a
+    /// crash leaves either the old file or the new one.
+    pub fn save(&self, path: &Path) -> Result<(), ReplayError> {
+        let tmp = path.with_extension("partial");
+        let file = File::create(&tmp).map_err(io(&tmp))?;
+        let mut w = BufWriter::new(file);
+        let header = Header {
+            magic: MAGIC,
+            version: FORMAT_VERSION,
+            element: T::NAME.into(),
+            config: self.config.clone(),
+            slots: self.flags.len() as u64,
+            total: self.total,
+            transitions: self.transitions,
+            open: self.open,
+        };
+        bincode::serde::encode_into_std_write(&header, &mut w, bincode::config::standard())
+            .map_err(|e| ReplayError::Format {
+                path: tmp.clone(),
+                reason: e.to_string(),
+            })?;
+        write_chunked(&mut w, &self.frames, &tmp)?;
+        write_chunked(&mut w, &self.actions, &tmp)?;
+        write_chunked(&mut w, &self.rewards, &tmp)?;
+        w.write_all(&self.flags).map_err(io(&tmp))?;
+        let steps: Vec<u8> = self
+            .step_in_episode
+            .iter()
+            .flat_map(|s| s.to_le_bytes())
+            .collect();
+        w.write_all(&steps).map_err(io(&tmp))?;
+        let before: Vec<u8> = self
+            .transitions_before
+            .iter()
+            .flat_map(|s| s.to_le_bytes())
+            .collect();
+        w.write_all(&before).map_err(io(&tmp))?;
+        let file = w.into_inner().map_err(|e| io(&tmp)(e.into_error()))?;
+        file.sync_all().map_err(io(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io(path))?;
+        Ok(())
+    }
+
+    /// Reads a buffer written by [`ReplayBuffer::save`], checking the magic, the format
+    /// version, the element type and, when given, that its config equals `expected`.
+    pub fn load(path: &Path, expected: Option<&ReplayConfig>) -> Result<Self, ReplayError> {
+        let format = |reason: String| ReplayError::Format {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let file = File::open(path).map_err(io(path))?;
+        let mut r = BufReader::new(file);
+        let header: Header =
+            bincode::serde::decode_from_std_read(&mut r, bincode::config::standard())
+                .map_err(|e| format(format!("not a simoun replay file ({e})")))?;
+        if header.magic != MAGIC {
+            return Err(format("not a simoun replay file (bad magic)".into()));
+        }
+        if header.version != FORMAT_VERSION {
+            return Err(format(format!(
+                "format version {} but this build reads version {FORMAT_VERSION}",
+                header.version
+            )));
+        }
+        if header.element != T::NAME {
+            return Err(format(format!(
+                "stores {} frames, expected {}",
+                header.element,
+                T::NAME
+            )));
+        }
+        if let Some(expected) = expected
+            && &header.config != expected
+        {
+            return Err(format(format!(
+                "config {:?} does not match the run's {:?}",
+                header.config, expected
+            )));
+        }
+        let mut buffer = Self::new(header.config)?;
+        if buffer.flags.len() as u64 != header.slots {
+            return Err(format("slot count does not match the config".into()));
+        }
+        read_chunked(&mut r, &mut buffer.frames, path)?;
+        read_chunked(&mut r, &mut buffer.actions, path)?;
+        read_chunked(&mut r, &mut buffer.rewards, path)?;
+        r.read_exact(&mut buffer.flags)
+            .map_err(|e| format(format!("truncated file ({e})")))?;
+        let mut steps = vec![0u8; buffer.step_in_episode.len() * 4];
+        r.read_exact(&mut steps)
+            .map_err(|e| format(format!("truncated file ({e})")))?;
+        for (s, b) in buffer.step_in_episode.iter_mut().zip(steps.chunks_exact(4)) {
+            *s = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        let mut before = vec![0u8; buffer.transitions_before.len() * 8];
+        r.read_exact(&mut before)
+            .map_err(|e| format(format!("truncated file ({e})")))?;
+        for (s, b) in buffer
+            .transitions_before
+            .iter_mut()
+            .zip(before.chunks_exact(8))
+        {
+            *s = u64::from_le_bytes(b.try_into().expect("8-byte chunk"));
+        }
+        buffer.total = header.total;
+        buffer.transitions = header.transitions;
+        buffer.open = header.open;
+        Ok(buffer)
+    }
+}
