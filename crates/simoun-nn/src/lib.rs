@@ -1,6 +1,26 @@
-//! Simoun's networks (dual-path encoder, structural interactive module, fusion, actor,
-//! critic), backend-agnostic on burn 0.22.
+//! Simoun's networks, backend-agnostic on burn 0.22 (the `Device` picks the backend).
 //!
-//! Not implemented yet: this crate is reserved in the workspace so that its dependency
-//! graph (burn with the `flex` and `ndarray` backends) is fixed; the networks land with
-//! issue 3.
+//! The encoder of Fig. A1 in two paths: the **motion path** encodes the `k - 1` frame
+//! residuals, the **appearance path** encodes each frame with one shared trunk. Between the
+//! conv trunks and the FC heads a [`interaction`] module lets the paths exchange structure;
+//! a [`fusion`] joins the two 50-d features into the state. [`Actor`] and [`TwinCritic`] are
+//! SAC's heads on that state.
+
+pub mod actor;
+pub mod critic;
+pub mod dual_path;
+pub mod fusion;
+pub mod head;
+pub mod init;
+pub mod interaction;
+pub mod mlp;
+pub mod trunk;
+
+pub use actor::{Actor, ActorConfig, PolicySample};
+pub use critic::{TwinCritic, TwinCriticConfig};
+pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
+pub use fusion::{Fusion, FusionKind};
+pub use head::{FeatureHead, FeatureHeadConfig};
+pub use interaction::{BetaMode, Interaction, InteractionConfig, InteractionKind};
+pub use mlp::{Mlp, MlpConfig};
+pub use trunk::{ConvTrunk, ConvTrunkConfig};

@@ -1,0 +1,48 @@
+//! The FC head of each path: flatten, FC to 50, LayerNorm, and tanh (DMControl only).
+
+use crate::init;
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear};
+use burn::tensor::{Device, Tensor};
+
+/// Builds a [`FeatureHead`].
+#[derive(Config, Debug)]
+pub struct FeatureHeadConfig {
+    /// Flattened size of the feature map (`32 h w`).
+    pub d_input: usize,
+    /// Feature size (50 in the paper).
+    #[config(default = 50)]
+    pub d_feature: usize,
+    /// Apply tanh after the LayerNorm (DMControl yes, driving no).
+    #[config(default = true)]
+    pub tanh: bool,
+}
+
+impl FeatureHeadConfig {
+    /// The head, orthogonally initialised.
+    pub fn init(&self, device: &Device) -> FeatureHead {
+        FeatureHead {
+            fc: init::linear(self.d_input, self.d_feature, device),
+            norm: LayerNormConfig::new(self.d_feature).init(device),
+            tanh: self.tanh,
+        }
+    }
+}
+
+/// `[B, C, h, w] -> [B, 50]`.
+#[derive(Module, Debug)]
+pub struct FeatureHead {
+    fc: Linear,
+    norm: LayerNorm,
+    #[module(skip)]
+    tanh: bool,
+}
+
+impl FeatureHead {
+    /// The feature vector of a feature map.
+    pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
+        let x = self.norm.forward(self.fc.forward(map.flatten::<2>(1, 3)));
+        if self.tanh { x.tanh() } else { x }
+    }
+}

@@ -1,0 +1,208 @@
+//! The interaction between the two paths' feature maps (Sec. 3.6), between the conv trunks
+//! and the FC heads.
+//!
+//! - [`InteractionKind::Structural`] (Simoun's, **[R]** reconstructed): *motion structure*
+//!   from the appearance path by inter-frame attention (queries from frame `t`'s appearance
+//!   map, keys and values from frame `t-1`'s): the attended map is where each location's
+//!   content was one frame earlier, so `F^a_t - attend(F^a_t -> F^a_{t-1})` is a
+//!   feature-level variation map, projected by a 1x1 conv and added to the motion map;
+//!   *appearance structure* from the motion path by spatial gating: `sigmoid(conv1x1(F^m))`
+//!   re-weights the appearance map where things move. Both additions are scaled by
+//!   `beta` (learned from 0, or fixed), so at `beta = 0` the module is the identity.
+//! - [`InteractionKind::CrossAttention`] (Eq. 4-5): `X = softmax(Q^a K^m)`,
+//!   `F^m += V^m X`, `F^a += V^a X`, with Q, K, V from 1x1 convolutions.
+//! - [`InteractionKind::None`]: the paths stay independent.
+//!
+//! Keys and values are average-pooled to about `pool_to x pool_to` positions (**[R]**):
+//! full `N x N` attention over DMControl's 35x35 maps would take 1.5 M scores per sample.
+
+use crate::init;
+use burn::config::Config;
+use burn::module::{Module, Param};
+use burn::nn::conv::Conv2d;
+use burn::nn::pool::AvgPool2dConfig;
+use burn::tensor::activation::{sigmoid, softmax};
+use burn::tensor::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// Which interaction runs between the paths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InteractionKind {
+    /// No exchange.
+    None,
+    /// Inter-frame attention and spatial gating, scaled by beta (Simoun).
+    Structural,
+    /// Vanilla cross-attention (Eq. 4-5), the ablation of Fig. A10.
+    CrossAttention,
+}
+
+/// How beta is set.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BetaMode {
+    /// A learnable scalar starting at 0 (Table A4: 0.00, 0.15, 0.23, 0.21).
+    Learned,
+    /// A constant (0.25, 0.5, 0.75 in Table A4).
+    Fixed(f32),
+}
+
+/// Builds an [`Interaction`].
+#[derive(Config, Debug)]
+pub struct InteractionConfig {
+    /// Which interaction.
+    pub kind: InteractionKind,
+    /// Beta of the structural module.
+    pub beta: BetaMode,
+    /// Channels of both feature maps.
+    #[config(default = 32)]
+    pub channels: usize,
+    /// Query/key size of the attention.
+    #[config(default = 16)]
+    pub key_dim: usize,
+    /// Keys and values are pooled to about this many positions per side.
+    #[config(default = 7)]
+    pub pool_to: usize,
+}
+
+impl InteractionConfig {
+    /// The module.
+    pub fn init(&self, device: &Device) -> Interaction {
+        let (c, d) = (self.channels, self.key_dim);
+        let one = |i, o| init::conv(i, o, 1, 1, device);
+        let structural = (self.kind == InteractionKind::Structural).then(|| Structural {
+            query: one(c, d),
+            key: one(c, d),
+            motion_out: one(c, c),
+            gate: one(c, 1),
+            beta: match self.beta {
+                BetaMode::Learned => Some(Param::from_tensor(Tensor::zeros([1], device))),
+                BetaMode::Fixed(_) => None,
+            },
+            fixed_beta: match self.beta {
+                BetaMode::Fixed(b) => b,
+                BetaMode::Learned => 0.0,
+            },
+        });
+        let cross = (self.kind == InteractionKind::CrossAttention).then(|| CrossAttention {
+            query_a: one(c, d),
+            key_m: one(c, d),
+            value_m: one(c, c),
+            value_a: one(c, c),
+        });
+        Interaction {
+            structural,
+            cross,
+            key_dim: d,
+            pool_to: self.pool_to,
+        }
+    }
+}
+
+/// The interaction module; see the module docs.
+#[derive(Module, Debug)]
+pub struct Interaction {
+    structural: Option<Structural>,
+    cross: Option<CrossAttention>,
+    #[module(skip)]
+    key_dim: usize,
+    #[module(skip)]
+    pool_to: usize,
+}
+
+#[derive(Module, Debug)]
+struct Structural {
+    query: Conv2d,
+    key: Conv2d,
+    motion_out: Conv2d,
+    gate: Conv2d,
+    beta: Option<Param<Tensor<1>>>,
+    #[module(skip)]
+    fixed_beta: f32,
+}
+
+#[derive(Module, Debug)]
+struct CrossAttention {
+    query_a: Conv2d,
+    key_m: Conv2d,
+    value_m: Conv2d,
+    value_a: Conv2d,
+}
+
+impl Interaction {
+    /// The current beta (`None` for the modules without one).
+    pub fn beta(&self) -> Option<Tensor<1>> {
+        self.structural.as_ref().map(|s| match &s.beta {
+            Some(b) => b.val(),
+            None => {
+                let device = s.gate.weight.val().device();
+                Tensor::from_floats([s.fixed_beta], &device)
+            }
+        })
+    }
+
+    /// Exchanges structure between the motion map and the newest appearance map;
+    /// `appearance` holds one map per frame, oldest first. Returns the updated
+    /// `(motion, newest appearance)` maps.
+    pub fn forward(&self, motion: Tensor<4>, appearance: &[Tensor<4>]) -> (Tensor<4>, Tensor<4>) {
+        let current = appearance.last().expect("at least one frame").clone();
+        if let Some(s) = &self.structural {
+            let previous = appearance[appearance.len().saturating_sub(2)].clone();
+            let beta = self.beta().expect("structural has a beta");
+            let [b, c, h, w] = current.dims();
+            let pooled = self.pool(previous);
+            let attended = self.attend(
+                s.query.forward(current.clone()),
+                s.key.forward(pooled.clone()),
+                pooled,
+            );
+            let variation = current.clone() - attended.reshape([b, c, h, w]);
+            let beta4 = beta.reshape([1, 1, 1, 1]);
+            let motion_structure = s.motion_out.forward(variation) * beta4.clone();
+            let gate = sigmoid(s.gate.forward(motion.clone()));
+            let appearance_structure = current.clone() * gate * beta4;
+            return (motion + motion_structure, current + appearance_structure);
+        }
+        if let Some(x) = &self.cross {
+            let [b, c, h, w] = current.dims();
+            let pooled_m = self.pool(motion.clone());
+            let pooled_a = self.pool(current.clone());
+            let q = x.query_a.forward(current.clone());
+            let k = x.key_m.forward(pooled_m.clone());
+            let scores = self.scores(q, k);
+            let from_m =
+                Self::apply(scores.clone(), x.value_m.forward(pooled_m)).reshape([b, c, h, w]);
+            let from_a = Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w]);
+            return (motion + from_m, current + from_a);
+        }
+        (motion, current)
+    }
+
+    fn pool(&self, map: Tensor<4>) -> Tensor<4> {
+        let [_, _, h, w] = map.dims();
+        let kh = (h / self.pool_to).max(1);
+        let kw = (w / self.pool_to).max(1);
+        if kh == 1 && kw == 1 {
+            return map;
+        }
+        AvgPool2dConfig::new([kh, kw]).init().forward(map)
+    }
+
+    /// Softmax attention weights `[B, N, Np]` of queries `[B, d, h, w]` over keys
+    /// `[B, d, hp, wp]`, scaled by `1 / sqrt(d)`.
+    fn scores(&self, q: Tensor<4>, k: Tensor<4>) -> Tensor<3> {
+        let q = q.flatten::<3>(2, 3).swap_dims(1, 2);
+        let k = k.flatten::<3>(2, 3);
+        softmax(q.matmul(k).div_scalar((self.key_dim as f64).sqrt()), 2)
+    }
+
+    /// Weighted values: `[B, N, Np] x [B, C, hp, wp] -> [B, C, N]`.
+    fn apply(scores: Tensor<3>, v: Tensor<4>) -> Tensor<3> {
+        let v = v.flatten::<3>(2, 3);
+        v.matmul(scores.swap_dims(1, 2))
+    }
+
+    fn attend(&self, q: Tensor<4>, k: Tensor<4>, v: Tensor<4>) -> Tensor<3> {
+        Self::apply(self.scores(q, k), v)
+    }
+}

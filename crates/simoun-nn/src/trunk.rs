@@ -1,0 +1,60 @@
+//! The conv trunk of each path: four 3x3 convolutions of 32 channels with ReLU.
+
+use crate::init;
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::conv::Conv2d;
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor};
+
+/// Builds a [`ConvTrunk`].
+#[derive(Config, Debug)]
+pub struct ConvTrunkConfig {
+    /// Input channels (3 per frame, `3 (k - 1)` for residuals).
+    pub in_channels: usize,
+    /// Channels of every layer.
+    #[config(default = 32)]
+    pub channels: usize,
+    /// Stride of every layer after the first: 1 for DMControl, 2 for driving.
+    #[config(default = 1)]
+    pub later_stride: usize,
+}
+
+impl ConvTrunkConfig {
+    /// The trunk, orthogonally initialised.
+    pub fn init(&self, device: &Device) -> ConvTrunk {
+        let c = self.channels;
+        ConvTrunk {
+            convs: vec![
+                init::conv(self.in_channels, c, 3, 2, device),
+                init::conv(c, c, 3, self.later_stride, device),
+                init::conv(c, c, 3, self.later_stride, device),
+                init::conv(c, c, 3, self.later_stride, device),
+            ],
+        }
+    }
+
+    /// Output height and width for an input of `h x w`.
+    pub fn output_size(&self, h: usize, w: usize) -> (usize, usize) {
+        let layer = |n: usize, s: usize| (n - 3) / s + 1;
+        let (mut h, mut w) = (layer(h, 2), layer(w, 2));
+        for _ in 0..3 {
+            h = layer(h, self.later_stride);
+            w = layer(w, self.later_stride);
+        }
+        (h, w)
+    }
+}
+
+/// Four conv + ReLU layers: `[B, C_in, H, W] -> [B, 32, h, w]`.
+#[derive(Module, Debug)]
+pub struct ConvTrunk {
+    convs: Vec<Conv2d>,
+}
+
+impl ConvTrunk {
+    /// The feature map of an image batch.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        self.convs.iter().fold(x, |x, conv| relu(conv.forward(x)))
+    }
+}
