@@ -1,4 +1,25 @@
-//! Simoun's auxiliary losses (transition, contrastive, reward), augmentations and
-//! intrinsic rewards.
-//!
-//! Not implemented yet: reserved in the workspace; the losses land with issue 3.
+//! Simoun's auxiliary objectives (Eq. 2), the appearance-path augmentations (Sec. 3.5)
+//! and the intrinsic rewards (Sec. 3.7), each in its own file.
+
+pub mod augment;
+pub mod contrastive;
+pub mod curiosity;
+pub mod latent_model;
+pub mod reward;
+pub mod transition;
+
+pub use augment::{Augmentation, random_conv, random_shift};
+pub use contrastive::{Contrastive, ContrastiveConfig};
+pub use curiosity::{
+    Curiosity, CuriosityConfig, CuriosityInputs, CuriosityKind, FICM_SIDE, IntrinsicScale,
+};
+pub use latent_model::{LatentModel, LatentModelConfig};
+pub use reward::RewardModel;
+pub use transition::TransitionModel;
+
+use burn::tensor::Tensor;
+
+/// Mean squared error over all elements.
+pub fn mse<const D: usize>(prediction: Tensor<D>, target: Tensor<D>) -> Tensor<1> {
+    (prediction - target).square().mean()
+}

@@ -1,0 +1,79 @@
+//! Augmentations of the appearance path (Sec. 3.5); the motion path is never augmented.
+
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Tensor, TensorData};
+use rand::Rng;
+use rand::distr::Distribution;
+use serde::{Deserialize, Serialize};
+
+/// Which augmentation the appearance path sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Augmentation {
+    /// None.
+    None,
+    /// Pad 4 (replicating the border) and crop back at a random offset (DrQ).
+    Shift,
+    /// One random 3x3 convolution per batch (Lee et al.): the paper's default.
+    Conv,
+    /// Shift or conv, chosen at random for each batch.
+    Mixed,
+}
+
+/// Random shift on host bytes: `frames` is `[B, k, 3, H, W]` u8; each sample's whole stack
+/// moves by the same offset in `[-pad, pad]^2`, with replicated borders.
+pub fn random_shift(
+    frames: &[u8],
+    batch: usize,
+    h: usize,
+    w: usize,
+    pad: usize,
+    rng: &mut impl Rng,
+) -> Vec<u8> {
+    let per_sample = frames.len() / batch;
+    let planes = per_sample / (h * w);
+    let mut out = vec![0u8; frames.len()];
+    for b in 0..batch {
+        let dy = rng.random_range(0..=2 * pad) as isize - pad as isize;
+        let dx = rng.random_range(0..=2 * pad) as isize - pad as isize;
+        for p in 0..planes {
+            let base = b * per_sample + p * h * w;
+            for y in 0..h {
+                let sy = (y as isize + dy).clamp(0, h as isize - 1) as usize;
+                let src_row = &frames[base + sy * w..base + (sy + 1) * w];
+                let dst_row = &mut out[base + y * w..base + (y + 1) * w];
+                for (x, d) in dst_row.iter_mut().enumerate() {
+                    *d = src_row[(x as isize + dx).clamp(0, w as isize - 1) as usize];
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Random convolution: one 3x3, 3-to-3-channel filter with Xavier-normal weights, drawn
+/// from `rng`, applied (padding 1) to every frame of `[B, k, 3, H, W]`.
+pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng) -> Tensor<5> {
+    let [b, k, c, h, w] = frames.dims();
+    let std = (2.0f32 / (2.0 * (c * 9) as f32)).sqrt();
+    let normal = rand_distr_normal(std);
+    let weights: Vec<f32> = (0..c * c * 9).map(|_| normal.sample(rng)).collect();
+    let device = frames.device();
+    let weight = Tensor::<4>::from_data(TensorData::new(weights, [c, c, 3, 3]), &device);
+    let out = conv2d(
+        frames.reshape([b * k, c, h, w]),
+        weight,
+        None,
+        ConvOptions::new([1, 1], [1, 1], [1, 1], 1),
+    );
+    out.reshape([b, k, c, h, w])
+}
+
+/// A zero-mean normal sampler built from uniforms (Box-Muller), to keep rand's core only.
+fn rand_distr_normal(std: f32) -> impl Distribution<f32> {
+    rand::distr::StandardUniform.map(move |(u1, u2): (f32, f32)| {
+        let u1 = u1.max(f32::MIN_POSITIVE);
+        std * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f32::consts::PI * u2).cos()
+    })
+}

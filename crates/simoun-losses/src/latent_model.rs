@@ -1,0 +1,46 @@
+//! The [FC, LN, ReLU, FC] network shared by the transition and reward models (Fig. A1).
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor};
+
+/// Builds a [`LatentModel`].
+#[derive(Config, Debug)]
+pub struct LatentModelConfig {
+    /// Input size.
+    pub d_input: usize,
+    /// Output size.
+    pub d_output: usize,
+    /// Hidden size.
+    #[config(default = 512)]
+    pub d_hidden: usize,
+}
+
+impl LatentModelConfig {
+    /// The model.
+    pub fn init(&self, device: &Device) -> LatentModel {
+        LatentModel {
+            fc1: LinearConfig::new(self.d_input, self.d_hidden).init(device),
+            norm: LayerNormConfig::new(self.d_hidden).init(device),
+            fc2: LinearConfig::new(self.d_hidden, self.d_output).init(device),
+        }
+    }
+}
+
+/// FC, LayerNorm, ReLU, FC.
+#[derive(Module, Debug)]
+pub struct LatentModel {
+    fc1: Linear,
+    norm: LayerNorm,
+    fc2: Linear,
+}
+
+impl LatentModel {
+    /// The model's output.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.fc2
+            .forward(relu(self.norm.forward(self.fc1.forward(x))))
+    }
+}
