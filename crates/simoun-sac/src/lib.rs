@@ -1,3 +1,13 @@
-//! Soft actor-critic and the Simoun agent.
-//!
-//! Not implemented yet: reserved in the workspace; SAC and the agent land with issue 3.
+//! Soft actor-critic (clipped double Q, momentum targets, learned temperature) and the
+//! Simoun agent, whose update reads like Eq. 2:
+//! `L = L_tran + L_con + L_re + L_Q + L_pi`.
+
+pub mod agent;
+pub mod config;
+pub mod soft_update;
+pub mod temperature;
+
+pub use agent::{Agent, BatchTensors, UpdateStats};
+pub use config::{AgentConfig, ConfigError, EncoderSettings, LossSwitches};
+pub use soft_update::soft_update;
+pub use temperature::Temperature;

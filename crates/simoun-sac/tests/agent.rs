@@ -1,0 +1,125 @@
+//! The SAC core learns, the Simoun update runs end to end, and targets move by momentum.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{Device, Tensor};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use simoun_nn::MlpConfig;
+use simoun_sac::{Agent, AgentConfig, EncoderSettings, soft_update};
+
+fn params<M: Module>(m: &M) -> Vec<f32> {
+    struct Grab(Vec<f32>);
+    impl ModuleVisitor for Grab {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0
+                .extend(p.val().into_data().try_to_vec::<f32>().unwrap());
+        }
+    }
+    let mut g = Grab(Vec::new());
+    m.visit(&mut g);
+    g.0
+}
+
+#[test]
+fn soft_update_blends_parameters() {
+    let device = Device::flex();
+    device.seed(1);
+    let online = MlpConfig::new(3, 2).with_d_hidden(4).init(&device);
+    let target = MlpConfig::new(3, 2).with_d_hidden(4).init(&device);
+    let (o, t) = (params(&online), params(&target));
+    let half = params(&soft_update(&online, target.clone(), 0.5));
+    for i in 0..o.len() {
+        assert!((half[i] - 0.5 * (o[i] + t[i])).abs() < 1e-6);
+    }
+    assert_eq!(params(&soft_update(&online, target, 1.0)), o);
+}
+
+#[test]
+fn state_sac_finds_the_best_action_of_a_bandit() {
+    // One-step episodes: reward = 1 - |a - 0.5| * 2, terminal. The mean action must go to 0.5.
+    let device = Device::flex().autodiff();
+    let mut config = AgentConfig::state_sac();
+    config.hidden_dim = 64;
+    let mut agent = Agent::new(config, 2, 1, &device, 0).unwrap();
+    let mut rng = StdRng::seed_from_u64(0);
+    let b = 64;
+    for step in 0..600 {
+        let obs: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let action: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let reward: Vec<f32> = action.iter().map(|a| 1.0 - (a - 0.5).abs() * 2.0).collect();
+        let batch = agent.state_batch(&obs, &obs, &action, &reward, &vec![0.0; b]);
+        let stats = agent.update(&batch, step);
+        assert!(stats.critic_loss.is_finite());
+    }
+    let a = agent.act(agent.obs_tensor_state(&[0.2, -0.3]), true)[0];
+    assert!((a - 0.5).abs() < 0.15, "mean action {a}, best is 0.5");
+}
+
+#[test]
+fn simoun_update_runs_and_trains_beta_alpha_and_every_loss() {
+    let device = Device::flex().autodiff();
+    let mut config = AgentConfig::simoun_dmc(3, 32);
+    config.hidden_dim = 32;
+    config.aux_hidden_dim = 32;
+    assert!(config.encoder == Some(EncoderSettings::dmc(3, 32)));
+    let mut agent = Agent::new(config, 0, 2, &device, 0).unwrap();
+    let mut rng = StdRng::seed_from_u64(0);
+    let (b, k) = (4, 3);
+    let shape = [b, k, 3, 32, 32];
+    let n = b * k * 3 * 32 * 32;
+    let mut all = Vec::new();
+    for step in 0..4 {
+        let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let action: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let batch = agent.pixel_batch(&obs, &next, &action, &[1.0; 4], &[1.0; 4], shape);
+        let stats = agent.update(&batch, step);
+        assert!(stats.critic_loss.is_finite());
+        assert!(
+            stats.transition_loss.is_some()
+                && stats.contrastive_loss.is_some()
+                && stats.reward_loss.is_some()
+        );
+        assert!(stats.intrinsic_reward.is_some());
+        assert_eq!(
+            stats.actor_loss.is_some(),
+            step % 2 == 0,
+            "actor every second update"
+        );
+        all.push(stats);
+    }
+    assert!(
+        all[3].beta.unwrap().abs() > 0.0,
+        "beta moved from its initial 0"
+    );
+    assert_ne!(
+        all[0].alpha, all[2].alpha,
+        "alpha is learned (updated at steps 0 and 2)"
+    );
+    assert_eq!(
+        all[2].alpha, all[3].alpha,
+        "alpha is not updated on odd steps"
+    );
+    let obs = agent.obs_tensor_pixels(&vec![128u8; k * 3 * 32 * 32], [1, k, 3, 32, 32]);
+    let a = agent.act(obs, true);
+    assert_eq!(a.len(), 2);
+    assert!(a.iter().all(|v| (-1.0..=1.0).contains(v)));
+}
+
+#[test]
+fn bad_configs_name_the_field() {
+    let device = Device::flex().autodiff();
+    let mut config = AgentConfig::state_sac();
+    config.actor_update_every = 0;
+    let err = Agent::new(config, 2, 1, &device, 0)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("actor_update_every"), "{err}");
+    let mut config = AgentConfig::simoun_dmc(1, 84);
+    config.discount = 0.99;
+    let err = Agent::new(config, 0, 1, &device, 0)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("encoder.frames"), "{err}");
+}
