@@ -7,7 +7,7 @@ pub mod config;
 pub mod soft_update;
 pub mod temperature;
 
-pub use agent::{Agent, BatchTensors, UpdateStats};
+pub use agent::{Agent, AgentSnapshot, BatchTensors, SnapshotError, UpdateStats};
 pub use config::{AgentConfig, ConfigError, EncoderSettings, LossSwitches};
 pub use soft_update::soft_update;
 pub use temperature::Temperature;

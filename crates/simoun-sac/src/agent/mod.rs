@@ -1,5 +1,9 @@
 //! The agent: encoder, auxiliary losses and SAC, updated as in Eq. 2.
 
+mod snapshot;
+
+pub use snapshot::{AgentSnapshot, SnapshotError};
+
 use crate::config::{AgentConfig, ConfigError};
 use crate::soft_update::soft_update;
 use crate::temperature::Temperature;

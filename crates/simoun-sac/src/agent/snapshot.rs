@@ -1,0 +1,157 @@
+//! Everything needed to resume an agent: weights of every module (online and target),
+//! optimizer states, the intrinsic-reward normaliser and the update counter.
+
+use super::Agent;
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use serde::{Deserialize, Serialize};
+use simoun_losses::IntrinsicScale;
+
+/// A snapshot failed to serialise or to load.
+#[derive(Debug, thiserror::Error)]
+#[error("agent snapshot: {what}: {reason}")]
+pub struct SnapshotError {
+    /// Which part.
+    pub what: String,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// An agent's state as named byte blobs (burnpack records), plain data for serde.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentSnapshot {
+    /// Module records, by name.
+    pub modules: Vec<(String, Vec<u8>)>,
+    /// Optimizer records, by name.
+    pub optimizers: Vec<(String, Vec<u8>)>,
+    /// The intrinsic-reward schedule and normaliser.
+    pub intrinsic: IntrinsicScale,
+    /// Updates done.
+    pub updates: u64,
+}
+
+fn module_bytes<M: Module>(name: &str, m: &M) -> Result<(String, Vec<u8>), SnapshotError> {
+    let bytes = m
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| SnapshotError {
+            what: name.into(),
+            reason: format!("{e:?}"),
+        })?;
+    Ok((name.into(), bytes.to_vec()))
+}
+
+fn optimizer_bytes(name: &str, o: &ModuleOptimizer) -> Result<(String, Vec<u8>), SnapshotError> {
+    let bytes = o.into_bytes().map_err(|e| SnapshotError {
+        what: name.into(),
+        reason: format!("{e:?}"),
+    })?;
+    Ok((name.into(), bytes.to_vec()))
+}
+
+fn find<'a>(list: &'a [(String, Vec<u8>)], name: &str) -> Result<&'a [u8], SnapshotError> {
+    list.iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, b)| b.as_slice())
+        .ok_or_else(|| SnapshotError {
+            what: name.into(),
+            reason: "missing from the snapshot (was it made with another agent config?)".into(),
+        })
+}
+
+fn load_module<M: Module>(
+    list: &[(String, Vec<u8>)],
+    name: &str,
+    m: M,
+) -> Result<M, SnapshotError> {
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(find(list, name)?.to_vec()))
+        .map_err(|e| SnapshotError {
+            what: name.into(),
+            reason: format!("{e:?}"),
+        })?;
+    Ok(m.load_record(record))
+}
+
+fn load_optimizer(
+    list: &[(String, Vec<u8>)],
+    name: &str,
+    o: ModuleOptimizer,
+) -> Result<ModuleOptimizer, SnapshotError> {
+    o.from_bytes(Bytes::from_bytes_vec(find(list, name)?.to_vec()))
+        .map_err(|e| SnapshotError {
+            what: name.into(),
+            reason: format!("{e:?}"),
+        })
+}
+
+impl Agent {
+    /// The agent's full state.
+    pub fn snapshot(&self) -> Result<AgentSnapshot, SnapshotError> {
+        let mut modules = vec![
+            module_bytes("critic", &self.critic)?,
+            module_bytes("target_critic", &self.target_critic)?,
+            module_bytes("actor", &self.actor)?,
+            module_bytes("temperature", &self.temperature)?,
+            module_bytes("curiosity", &self.curiosity)?,
+        ];
+        if let Some(e) = &self.encoders {
+            modules.push(module_bytes("encoder", &e.online)?);
+            modules.push(module_bytes("target_encoder", &e.target)?);
+        }
+        if let Some(m) = &self.transition {
+            modules.push(module_bytes("transition", m)?);
+        }
+        if let Some(m) = &self.reward_model {
+            modules.push(module_bytes("reward_model", m)?);
+        }
+        if let Some(m) = &self.contrastive {
+            modules.push(module_bytes("contrastive", m)?);
+        }
+        let optimizers = vec![
+            optimizer_bytes("critic", &self.critic_optim)?,
+            optimizer_bytes("actor", &self.actor_optim)?,
+            optimizer_bytes("alpha", &self.alpha_optim)?,
+            optimizer_bytes("aux", &self.aux_optim)?,
+        ];
+        Ok(AgentSnapshot {
+            modules,
+            optimizers,
+            intrinsic: self.intrinsic.clone(),
+            updates: self.updates,
+        })
+    }
+
+    /// Restores a state made by [`Agent::snapshot`] on an agent of the same config.
+    pub fn restore(&mut self, s: &AgentSnapshot) -> Result<(), SnapshotError> {
+        let m = &s.modules;
+        let o = &s.optimizers;
+        self.critic = load_module(m, "critic", self.critic.clone())?;
+        self.target_critic = load_module(m, "target_critic", self.target_critic.clone())?.no_grad();
+        self.actor = load_module(m, "actor", self.actor.clone())?;
+        self.temperature = load_module(m, "temperature", self.temperature.clone())?;
+        self.curiosity = load_module(m, "curiosity", self.curiosity.clone())?;
+        if let Some(e) = self.encoders.as_mut() {
+            e.online = load_module(m, "encoder", e.online.clone())?;
+            e.target = load_module(m, "target_encoder", e.target.clone())?.no_grad();
+        }
+        if let Some(t) = self.transition.as_mut() {
+            *t = load_module(m, "transition", t.clone())?;
+        }
+        if let Some(r) = self.reward_model.as_mut() {
+            *r = load_module(m, "reward_model", r.clone())?;
+        }
+        if let Some(c) = self.contrastive.as_mut() {
+            *c = load_module(m, "contrastive", c.clone())?;
+        }
+        self.critic_optim = load_optimizer(o, "critic", self.critic_optim.clone())?;
+        self.actor_optim = load_optimizer(o, "actor", self.actor_optim.clone())?;
+        self.alpha_optim = load_optimizer(o, "alpha", self.alpha_optim.clone())?;
+        self.aux_optim = load_optimizer(o, "aux", self.aux_optim.clone())?;
+        self.intrinsic = s.intrinsic.clone();
+        self.updates = s.updates;
+        Ok(())
+    }
+}

@@ -1,0 +1,53 @@
+//! Resuming from a snapshot. Alone in its test binary: the device's random generator is
+//! process-wide, and this test needs the same noise for two agents.
+
+use burn::tensor::Device;
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use simoun_sac::{Agent, AgentConfig};
+#[test]
+fn a_restored_snapshot_continues_exactly_like_the_original() {
+    let device = Device::flex().autodiff();
+    let mut config = AgentConfig::simoun_dmc(3, 32);
+    config.hidden_dim = 32;
+    config.aux_hidden_dim = 32;
+    config.augmentation = simoun_losses::Augmentation::None;
+    let mut a = Agent::new(config.clone(), 0, 2, &device, 0).unwrap();
+    let mut rng = StdRng::seed_from_u64(5);
+    let shape = [4, 3, 3, 32, 32];
+    let n = 4 * 3 * 3 * 32 * 32;
+    let mut batch = || {
+        let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let action: Vec<f32> = (0..8).map(|_| rng.random_range(-1.0..1.0)).collect();
+        (obs, action)
+    };
+    for step in 0..3 {
+        let (obs, action) = batch();
+        let b = a.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
+        a.update(&b, step);
+    }
+    let snap = a.snapshot().unwrap();
+    let mut b = Agent::new(config, 0, 2, &device, 99).unwrap();
+    b.restore(&snap).unwrap();
+    assert_eq!(b.updates(), 3);
+    let probe = a.obs_tensor_pixels(&vec![90u8; 3 * 3 * 32 * 32], [1, 3, 3, 32, 32]);
+    assert_eq!(
+        a.act(probe.clone(), true),
+        b.act(probe.clone(), true),
+        "same weights"
+    );
+    // One more update of each on the same batch and noise: equal only if the optimizer
+    // moments were restored and matched to the parameters.
+    let (obs, action) = batch();
+    let ba = a.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
+    let bb = b.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
+    device.seed(7);
+    let sa = a.update(&ba, 3);
+    device.seed(7);
+    let sb = b.update(&bb, 3);
+    assert_eq!(sa, sb);
+    assert_eq!(
+        a.act(probe.clone(), true),
+        b.act(probe, true),
+        "same weights after a step"
+    );
+}
