@@ -293,6 +293,11 @@ impl<T: Copy + Default> ReplayBuffer<T> {
         Ok(self.gather(&seqs))
     }
 
+    /// Slots written so far (all of them once the ring has wrapped).
+    pub(crate) fn used_slots(&self) -> usize {
+        self.total.min(self.slots()) as usize
+    }
+
     /// Heap bytes held by the buffer.
     pub fn heap_bytes(&self) -> usize {
         self.frames.capacity() * std::mem::size_of::<T>()

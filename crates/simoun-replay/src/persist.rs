@@ -121,18 +121,19 @@ impl<T: Element> ReplayBuffer<T> {
                 path: tmp.clone(),
                 reason: e.to_string(),
             })?;
-        write_chunked(&mut w, &self.frames, &tmp)?;
-        write_chunked(&mut w, &self.actions, &tmp)?;
-        write_chunked(&mut w, &self.rewards, &tmp)?;
-        w.write_all(&self.flags).map_err(io(&tmp))?;
-        let steps: Vec<u8> = self
-            .step_in_episode
+        // Slots are filled in order until the ring wraps: only the used prefix is written.
+        let used = self.used_slots();
+        let (n, a) = (self.config.frame_len, self.config.action_dim);
+        write_chunked(&mut w, &self.frames[..used * n], &tmp)?;
+        write_chunked(&mut w, &self.actions[..used * a], &tmp)?;
+        write_chunked(&mut w, &self.rewards[..used], &tmp)?;
+        w.write_all(&self.flags[..used]).map_err(io(&tmp))?;
+        let steps: Vec<u8> = self.step_in_episode[..used]
             .iter()
             .flat_map(|s| s.to_le_bytes())
             .collect();
         w.write_all(&steps).map_err(io(&tmp))?;
-        let before: Vec<u8> = self
-            .transitions_before
+        let before: Vec<u8> = self.transitions_before[..used]
             .iter()
             .flat_map(|s| s.to_le_bytes())
             .collect();
@@ -183,18 +184,21 @@ impl<T: Element> ReplayBuffer<T> {
         if buffer.flags.len() as u64 != header.slots {
             return Err(format("slot count does not match the config".into()));
         }
-        read_chunked(&mut r, &mut buffer.frames, path)?;
-        read_chunked(&mut r, &mut buffer.actions, path)?;
-        read_chunked(&mut r, &mut buffer.rewards, path)?;
-        r.read_exact(&mut buffer.flags)
+        buffer.total = header.total;
+        let used = buffer.used_slots();
+        let (n, a) = (buffer.config.frame_len, buffer.config.action_dim);
+        read_chunked(&mut r, &mut buffer.frames[..used * n], path)?;
+        read_chunked(&mut r, &mut buffer.actions[..used * a], path)?;
+        read_chunked(&mut r, &mut buffer.rewards[..used], path)?;
+        r.read_exact(&mut buffer.flags[..used])
             .map_err(|e| format(format!("truncated file ({e})")))?;
-        let mut steps = vec![0u8; buffer.step_in_episode.len() * 4];
+        let mut steps = vec![0u8; used * 4];
         r.read_exact(&mut steps)
             .map_err(|e| format(format!("truncated file ({e})")))?;
         for (s, b) in buffer.step_in_episode.iter_mut().zip(steps.chunks_exact(4)) {
             *s = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
-        let mut before = vec![0u8; buffer.transitions_before.len() * 8];
+        let mut before = vec![0u8; used * 8];
         r.read_exact(&mut before)
             .map_err(|e| format(format!("truncated file ({e})")))?;
         for (s, b) in buffer
@@ -204,7 +208,6 @@ impl<T: Element> ReplayBuffer<T> {
         {
             *s = u64::from_le_bytes(b.try_into().expect("8-byte chunk"));
         }
-        buffer.total = header.total;
         buffer.transitions = header.transitions;
         buffer.open = header.open;
         Ok(buffer)

@@ -219,3 +219,41 @@ fn save_and_load_round_trip_with_checks() {
     assert!(ReplayBuffer::<f32>::load(&path, None).is_err());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn saving_writes_only_the_used_slots_and_wrapped_rings_round_trip() {
+    let dir = std::env::temp_dir().join(format!("simoun-replay-used-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("small.bin");
+    let config = ReplayConfig {
+        capacity: 100_000,
+        frame_len: 3,
+        stack: 3,
+        action_dim: 2,
+    };
+    let mut buffer = ReplayBuffer::new(config).unwrap();
+    let mut rng = StdRng::seed_from_u64(2);
+    fill(&mut buffer, 2, &mut rng);
+    buffer.save(&path).unwrap();
+    let size = std::fs::metadata(&path).unwrap().len();
+    assert!(
+        size < 4096,
+        "a nearly empty buffer of capacity 100,000 wrote {size} bytes"
+    );
+
+    let config = ReplayConfig {
+        capacity: 200,
+        frame_len: 3,
+        stack: 3,
+        action_dim: 2,
+    };
+    let mut ring = ReplayBuffer::new(config.clone()).unwrap();
+    fill(&mut ring, 400, &mut rng);
+    ring.save(&path).unwrap();
+    let loaded = ReplayBuffer::<f32>::load(&path, Some(&config)).unwrap();
+    assert_eq!(loaded.len(), ring.len());
+    for seq in 0..ring.total_frames() {
+        assert_eq!(loaded.get(seq), ring.get(seq), "transition {seq}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -1,4 +1,12 @@
-//! The simoun training program: benchmarks today; config, training loop, evaluation and
-//! checkpoints as the agent lands (see the README's status table).
+//! The simoun training program: config, training loop, evaluation, logs and atomic
+//! checkpoints, and the benchmarks.
 
 pub mod bench;
+pub mod checkpoint;
+pub mod config;
+pub mod logs;
+pub mod rng;
+pub mod trainer;
+
+pub use config::{ConfigError, ObservationMode, TrainConfig};
+pub use trainer::Trainer;

@@ -2,29 +2,95 @@
 
 use anyhow::{Context, Result, bail};
 use simoun_train::bench::{EnvBenchArgs, bench_env};
+use simoun_train::{ObservationMode, TrainConfig, Trainer};
 use std::path::PathBuf;
 
 const USAGE: &str = "usage: simoun <command> [options]
 
 commands:
+  train [--task NAME] [--observation pixels|state] [--seed N] [--config FILE]
+        [--run-dir DIR] [--set key=value]... [--stop-at ENV_STEP]
+      train Simoun (pixels, the default) or plain SAC (state) with the paper's settings
+      (docs/commands.md lists every config key); default task cartpole-swingup
+  train --resume RUN_DIR [--stop-at ENV_STEP]
+      continue a run from its last checkpoint
+  eval RUN_DIR [--episodes N]
+      evaluate a run's last checkpoint with the mean action
   bench env [--task NAME] [--action-repeat N] [--steps N] [--repeats N]
-      pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)
-  train, eval
-      the Simoun agent (not in this build yet: see the README's status table)";
+      pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)";
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("bench") => bench(&args[1..]),
-        Some(cmd @ ("train" | "eval")) => bail!(
-            "`{cmd}` is not available yet: the agent (replay, networks, losses, SAC) is being built; see the README's status table"
-        ),
+        Some("train") => train(&args[1..]),
+        Some("eval") => eval(&args[1..]),
         Some("-h" | "--help") | None => {
             println!("{USAGE}");
             Ok(())
         }
         Some(other) => bail!("unknown command `{other}`\n{USAGE}"),
     }
+}
+
+fn train(args: &[String]) -> Result<()> {
+    let opts = Options::parse(args)?;
+    let stop_at = opts.number("stop-at")?;
+    let mut trainer = if let Some(dir) = opts.get("resume") {
+        opts.only(&["resume", "stop-at"])?;
+        Trainer::resume(&PathBuf::from(dir))?
+    } else {
+        opts.only(&[
+            "task",
+            "observation",
+            "seed",
+            "config",
+            "run-dir",
+            "set",
+            "stop-at",
+        ])?;
+        let task = opts.get("task").unwrap_or("cartpole-swingup");
+        let mut config = match (opts.get("config"), opts.get("observation")) {
+            (Some(file), _) => TrainConfig::from_file(&PathBuf::from(file))?,
+            (None, None | Some("pixels")) => TrainConfig::dmc(task)?,
+            (None, Some("state")) => TrainConfig::dmc_state(task)?,
+            (None, Some(other)) => bail!("--observation expects pixels or state, got `{other}`"),
+        };
+        if opts.get("config").is_some() && opts.get("task").is_some() {
+            config.task = task.to_string();
+        }
+        if let Some(seed) = opts.number("seed")? {
+            config.seed = seed;
+        }
+        let config = config.with_overrides(&opts.all("set"))?;
+        config.validate()?;
+        let obs = match config.observation {
+            ObservationMode::Pixels => "pixels",
+            ObservationMode::State => "state",
+        };
+        let run_dir = opts.get("run-dir").map(PathBuf::from).unwrap_or_else(|| {
+            PathBuf::from(format!("runs/{}-{obs}-seed{}", config.task, config.seed))
+        });
+        Trainer::new(config, &run_dir)?
+    };
+    if let Some(step) = stop_at {
+        trainer.stop_at(step);
+    }
+    trainer.run()
+}
+
+fn eval(args: &[String]) -> Result<()> {
+    let dir = args.first().context("eval needs a run directory")?;
+    let opts = Options::parse(&args[1..])?;
+    opts.only(&["episodes"])?;
+    let mut trainer = Trainer::resume(&PathBuf::from(dir))?;
+    let episodes = opts.number("episodes")?.map(|n| n as usize).unwrap_or(20);
+    let (mean, std, n) = trainer.evaluate(episodes)?;
+    println!(
+        "eval {dir} at env step {}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
+        trainer.env_step()
+    );
+    Ok(())
 }
 
 fn bench(args: &[String]) -> Result<()> {
@@ -34,12 +100,13 @@ fn bench(args: &[String]) -> Result<()> {
     let opts = Options::parse(&args[1..])?;
     match part.as_str() {
         "env" => {
+            opts.only(&["task", "action-repeat", "steps", "repeats"])?;
             let root = repo_root()?;
             bench_env(&EnvBenchArgs {
                 task: opts.get("task").unwrap_or("cartpole-swingup").to_string(),
-                action_repeat: opts.number("action-repeat")?,
-                steps: opts.number("steps")?.unwrap_or(200),
-                repeats: opts.number("repeats")?.unwrap_or(3),
+                action_repeat: opts.number("action-repeat")?.map(|n| n as usize),
+                steps: opts.number("steps")?.map_or(200, |n| n as usize),
+                repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
                 python: root.join(".venv/bin/python"),
                 root,
             })
@@ -48,7 +115,7 @@ fn bench(args: &[String]) -> Result<()> {
     }
 }
 
-/// `--key value` pairs.
+/// `--key value` pairs, in order (a key may repeat, as `--set`).
 struct Options(Vec<(String, String)>);
 
 impl Options {
@@ -67,6 +134,18 @@ impl Options {
         Ok(Self(pairs))
     }
 
+    fn only(&self, allowed: &[&str]) -> Result<()> {
+        for (k, _) in &self.0 {
+            if !allowed.contains(&k.as_str()) {
+                bail!(
+                    "unknown option --{k} here (allowed: --{})",
+                    allowed.join(", --")
+                );
+            }
+        }
+        Ok(())
+    }
+
     fn get(&self, key: &str) -> Option<&str> {
         self.0
             .iter()
@@ -75,7 +154,15 @@ impl Options {
             .map(|(_, v)| v.as_str())
     }
 
-    fn number(&self, key: &str) -> Result<Option<usize>> {
+    fn all(&self, key: &str) -> Vec<String> {
+        self.0
+            .iter()
+            .filter(|(k, _)| k == key)
+            .map(|(_, v)| v.clone())
+            .collect()
+    }
+
+    fn number(&self, key: &str) -> Result<Option<u64>> {
         self.get(key)
             .map(|v| {
                 v.parse()

@@ -1,0 +1,224 @@
+//! One config with every hyperparameter: Table A2's defaults per domain, loadable from
+//! TOML, overridable with `--set key=value`, written beside the run.
+
+use serde::{Deserialize, Serialize};
+use simoun_envs::dmc::{RenderQuality, task_info};
+use simoun_sac::AgentConfig;
+use std::path::Path;
+
+/// What the agent observes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObservationMode {
+    /// Rendered frames through the dual-path encoder (Simoun).
+    Pixels,
+    /// State vectors with plain SAC (a fast check of the RL core).
+    State,
+}
+
+/// A training run's configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Task name.
+    pub task: String,
+    /// Seed of everything random in the run.
+    pub seed: u64,
+    /// Pixels or state.
+    pub observation: ObservationMode,
+    /// Square render size before the center crop.
+    pub render_size: usize,
+    /// Square frame size after the crop.
+    pub frame_size: usize,
+    /// Render quality (`dmc` as published, or `fast`).
+    pub render_quality: RenderQuality,
+    /// Inner steps per agent step.
+    pub action_repeat: usize,
+    /// Environment steps (action repeat counted) to train for.
+    pub total_env_steps: u64,
+    /// Environment steps of uniformly random actions before learning.
+    pub init_env_steps: u64,
+    /// Replay capacity in transitions.
+    pub replay_capacity: usize,
+    /// Batch size.
+    pub batch_size: usize,
+    /// Evaluate every this many environment steps.
+    pub eval_every: u64,
+    /// Episodes per evaluation (mean action).
+    pub eval_episodes: usize,
+    /// Checkpoint every this many environment steps (and at the end).
+    pub checkpoint_every: u64,
+    /// Compute backend: `flex` (default) or `ndarray`.
+    pub backend: String,
+    /// The agent.
+    pub agent: AgentConfig,
+}
+
+/// A config that cannot be used, naming the key and what was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A file could not be read or parsed.
+    #[error("{path}: {reason}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong (the TOML error names the key and line).
+        reason: String,
+    },
+    /// A `--set` override is malformed or names an unknown key.
+    #[error("--set {assignment}: {reason}")]
+    Override {
+        /// The override as given.
+        assignment: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// A value is out of range.
+    #[error("config key `{key}`: {reason}")]
+    Invalid {
+        /// The key.
+        key: String,
+        /// What was expected.
+        reason: String,
+    },
+}
+
+impl TrainConfig {
+    /// The paper's DMControl setup for `task` (Table A2), pixels, 84x84 from 100x100.
+    pub fn dmc(task: &str) -> Result<Self, ConfigError> {
+        let info = task_info(task).map_err(|e| ConfigError::Invalid {
+            key: "task".into(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self {
+            task: info.name.into(),
+            seed: 1,
+            observation: ObservationMode::Pixels,
+            render_size: 100,
+            frame_size: 84,
+            render_quality: RenderQuality::Dmc,
+            action_repeat: info.default_action_repeat,
+            total_env_steps: 500_000,
+            init_env_steps: 1000,
+            replay_capacity: 500_000,
+            batch_size: 128,
+            eval_every: 20_000,
+            eval_episodes: 20,
+            checkpoint_every: 20_000,
+            backend: "flex".into(),
+            agent: AgentConfig::simoun_dmc(3, 84),
+        })
+    }
+
+    /// Plain SAC on `task`'s state vectors, with the same SAC settings.
+    pub fn dmc_state(task: &str) -> Result<Self, ConfigError> {
+        Ok(Self {
+            observation: ObservationMode::State,
+            agent: AgentConfig::state_sac(),
+            ..Self::dmc(task)?
+        })
+    }
+
+    /// Parses a TOML config file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        toml::from_str(&text).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// The config as TOML (what is written beside a run).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a TrainConfig always serialises")
+    }
+
+    /// Applies `key=value` overrides; dotted keys reach nested tables
+    /// (`agent.critic_lr=3e-4`, `agent.encoder.frames=2`). Values are TOML literals; bare
+    /// words are taken as strings.
+    pub fn with_overrides(self, assignments: &[String]) -> Result<Self, ConfigError> {
+        let mut value = toml::Value::try_from(&self).expect("a TrainConfig always serialises");
+        for assignment in assignments {
+            let err = |reason: String| ConfigError::Override {
+                assignment: assignment.clone(),
+                reason,
+            };
+            let (key, raw) = assignment
+                .split_once('=')
+                .ok_or_else(|| err("expected key=value".into()))?;
+            let parsed = parse_literal(raw.trim());
+            let mut slot = &mut value;
+            let path: Vec<&str> = key.trim().split('.').collect();
+            for (i, part) in path.iter().enumerate() {
+                let table = slot
+                    .as_table_mut()
+                    .ok_or_else(|| err(format!("`{}` is not a table", path[..i].join("."))))?;
+                if !table.contains_key(*part) {
+                    let known: Vec<&str> = table.keys().map(String::as_str).collect();
+                    return Err(err(format!(
+                        "unknown key `{part}`; known here: {}",
+                        known.join(", ")
+                    )));
+                }
+                slot = table.get_mut(*part).expect("checked above");
+            }
+            *slot = parsed;
+        }
+        value
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Override {
+                assignment: assignments.join(" "),
+                reason: e.to_string(),
+            })
+    }
+
+    /// Checks values that would otherwise fail deep inside a run.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: &str| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                reason: reason.into(),
+            })
+        };
+        task_info(&self.task).map_err(|e| ConfigError::Invalid {
+            key: "task".into(),
+            reason: e.to_string(),
+        })?;
+        if self.batch_size == 0 {
+            return bad("batch_size", "must be at least 1");
+        }
+        if self.action_repeat == 0 {
+            return bad("action_repeat", "must be at least 1");
+        }
+        if self.frame_size > self.render_size {
+            return bad("frame_size", "must not exceed render_size");
+        }
+        if self.eval_every == 0 || self.checkpoint_every == 0 {
+            return bad("eval_every/checkpoint_every", "must be at least 1");
+        }
+        if !["flex", "ndarray"].contains(&self.backend.as_str()) {
+            return bad("backend", "expected `flex` or `ndarray`");
+        }
+        if self.observation == ObservationMode::Pixels {
+            match &self.agent.encoder {
+                Some(e) if e.height == self.frame_size && e.width == self.frame_size => {}
+                Some(_) => return bad("agent.encoder.height/width", "must equal frame_size"),
+                None => return bad("agent.encoder", "pixel observations need an encoder"),
+            }
+        }
+        self.agent.validate().map_err(|e| ConfigError::Invalid {
+            key: format!("agent.{}", e.field),
+            reason: e.reason,
+        })
+    }
+}
+
+fn parse_literal(raw: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()))
+}

@@ -1,0 +1,489 @@
+//! The training loop: act, store, update (Eq. 2), evaluate, log, checkpoint.
+
+use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
+use crate::config::{ObservationMode, TrainConfig};
+use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, cell};
+use crate::rng::TrainRng;
+use anyhow::{Context, Result, bail};
+use burn::tensor::{Device, Tensor};
+use rand::Rng;
+use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
+use simoun_envs::wrappers::{ActionRepeat, FrameStack};
+use simoun_envs::{Env, Observation};
+use simoun_replay::{ReplayBuffer, ReplayConfig};
+use simoun_sac::{Agent, BatchTensors, UpdateStats};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Offset of evaluation seeds, so evaluation episodes never replay training ones.
+const EVAL_SEED_OFFSET: u64 = 1_000_000;
+
+/// The replay of either observation kind.
+enum Replay {
+    Pixels(ReplayBuffer<u8>),
+    State(ReplayBuffer<f32>),
+}
+
+/// The compute device of a backend name, with autodiff.
+pub fn device(backend: &str) -> Result<Device> {
+    Ok(match backend {
+        "flex" => Device::flex(),
+        // Deprecated upstream in favour of flex, kept because users depend on it working.
+        #[allow(deprecated)]
+        "ndarray" => Device::ndarray(),
+        other => bail!("unknown backend `{other}` (this build has: flex, ndarray)"),
+    }
+    .autodiff())
+}
+
+/// The environment a config describes: the task, action repeat and, for pixels, a stack
+/// of `k` frames.
+pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
+    let mut dmc = DmcConfig::pixels(&config.task);
+    dmc.render_size = config.render_size;
+    dmc.frame_size = config.frame_size;
+    dmc.quality = config.render_quality;
+    if config.observation == ObservationMode::State {
+        dmc.observation = DmcObservation::State;
+    }
+    let env = ActionRepeat::new(DmcEnv::new(&dmc)?, config.action_repeat)?;
+    Ok(match (&config.observation, &config.agent.encoder) {
+        (ObservationMode::Pixels, Some(e)) => Box::new(FrameStack::new(env, e.frames)?),
+        _ => Box::new(env),
+    })
+}
+
+/// The state size and action size of an environment.
+fn dims(env: &dyn Env) -> (usize, usize) {
+    let spec = env.spec();
+    let state = match spec.observation {
+        simoun_envs::ObservationKind::State { dim } => dim,
+        simoun_envs::ObservationKind::Pixels { .. } => 0,
+    };
+    (state, spec.action.dim)
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    config: TrainConfig,
+    run_dir: PathBuf,
+    env: Box<dyn Env>,
+    eval_env: Box<dyn Env>,
+    agent: Agent,
+    replay: Replay,
+    rng: TrainRng,
+    env_step: u64,
+    episode: u64,
+    next_eval: u64,
+    train_log: CsvLog,
+    eval_log: CsvLog,
+    /// Stop after this env step (for tests and split runs); `None` runs to the end.
+    stop_at: Option<u64>,
+}
+
+impl Trainer {
+    /// Starts a new run in `run_dir` (which must not hold a checkpoint).
+    pub fn new(config: TrainConfig, run_dir: &Path) -> Result<Self> {
+        config.validate()?;
+        if checkpoint::locate(run_dir).is_some() {
+            bail!(
+                "{} already holds a run: resume it with --resume {0}, or choose another --run-dir",
+                run_dir.display()
+            );
+        }
+        std::fs::create_dir_all(run_dir)
+            .with_context(|| format!("creating {}", run_dir.display()))?;
+        std::fs::write(run_dir.join("config.toml"), config.to_toml())?;
+        let env = make_env(&config)?;
+        let (state_dim, action_dim) = dims(env.as_ref());
+        let device = device(&config.backend)?;
+        let agent = Agent::new(
+            config.agent.clone(),
+            state_dim,
+            action_dim,
+            &device,
+            config.seed,
+        )?;
+        let replay = Self::make_replay(&config, env.as_ref())?;
+        Ok(Self {
+            eval_env: make_env(&config)?,
+            env,
+            agent,
+            replay,
+            rng: TrainRng::new(config.seed),
+            env_step: 0,
+            episode: 0,
+            next_eval: 0,
+            train_log: CsvLog::open(&run_dir.join("train.csv"), TRAIN_HEADER, None)?,
+            eval_log: CsvLog::open(&run_dir.join("eval.csv"), EVAL_HEADER, None)?,
+            run_dir: run_dir.to_path_buf(),
+            config,
+            stop_at: None,
+        })
+    }
+
+    /// Continues the run in `run_dir` from its last checkpoint: weights, optimizer
+    /// moments, replay, counters and the trainer's generator are the checkpoint's; log
+    /// rows written after it are dropped.
+    pub fn resume(run_dir: &Path) -> Result<Self> {
+        let dir = checkpoint::locate(run_dir)
+            .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?;
+        let state = checkpoint::load_state(&dir)?;
+        let config = state.config.clone();
+        let env = make_env(&config)?;
+        let (state_dim, action_dim) = dims(env.as_ref());
+        let device = device(&config.backend)?;
+        let mut agent = Agent::new(
+            config.agent.clone(),
+            state_dim,
+            action_dim,
+            &device,
+            config.seed,
+        )?;
+        agent.restore(&state.agent)?;
+        // The device's generator cannot be saved: re-seed it from the position in the run.
+        device.seed(config.seed ^ state.env_step);
+        let expected = Self::replay_config(&config, env.as_ref());
+        let replay = match config.observation {
+            ObservationMode::Pixels => Replay::Pixels(ReplayBuffer::load(
+                &dir.join("replay.bin"),
+                Some(&expected),
+            )?),
+            ObservationMode::State => Replay::State(ReplayBuffer::load(
+                &dir.join("replay.bin"),
+                Some(&expected),
+            )?),
+        };
+        Ok(Self {
+            eval_env: make_env(&config)?,
+            env,
+            agent,
+            replay,
+            rng: state.rng,
+            env_step: state.env_step,
+            episode: state.episode,
+            next_eval: state.next_eval,
+            train_log: CsvLog::open(
+                &run_dir.join("train.csv"),
+                TRAIN_HEADER,
+                Some(state.env_step),
+            )?,
+            eval_log: CsvLog::open(&run_dir.join("eval.csv"), EVAL_HEADER, Some(state.env_step))?,
+            run_dir: run_dir.to_path_buf(),
+            config,
+            stop_at: None,
+        })
+    }
+
+    fn replay_config(config: &TrainConfig, env: &dyn Env) -> ReplayConfig {
+        let spec = env.spec();
+        let (frame_len, stack) = match spec.observation {
+            simoun_envs::ObservationKind::Pixels {
+                frames,
+                height,
+                width,
+            } => (3 * height * width, frames),
+            simoun_envs::ObservationKind::State { dim } => (dim, 1),
+        };
+        ReplayConfig {
+            capacity: config.replay_capacity,
+            frame_len,
+            stack,
+            action_dim: spec.action.dim,
+        }
+    }
+
+    fn make_replay(config: &TrainConfig, env: &dyn Env) -> Result<Replay> {
+        let rc = Self::replay_config(config, env);
+        Ok(match config.observation {
+            ObservationMode::Pixels => Replay::Pixels(ReplayBuffer::new(rc)?),
+            ObservationMode::State => Replay::State(ReplayBuffer::new(rc)?),
+        })
+    }
+
+    /// Stops the run after this many env steps (a checkpoint is written there).
+    pub fn stop_at(&mut self, env_step: u64) {
+        self.stop_at = Some(env_step);
+    }
+
+    /// Environment steps done.
+    pub fn env_step(&self) -> u64 {
+        self.env_step
+    }
+
+    /// The agent (for inspection).
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    /// Training episodes finished.
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    /// The trainer's generator (its state is part of a checkpoint).
+    pub fn rng(&self) -> &TrainRng {
+        &self.rng
+    }
+
+    /// Frames ever stored in the replay.
+    pub fn replay_frames(&self) -> u64 {
+        match &self.replay {
+            Replay::Pixels(r) => r.total_frames(),
+            Replay::State(r) => r.total_frames(),
+        }
+    }
+
+    fn obs_tensor(&self, obs: &Observation) -> Tensor<5> {
+        match obs {
+            Observation::Pixels(p) => self
+                .agent
+                .obs_tensor_pixels(&p.data, [1, p.frames, 3, p.height, p.width]),
+            Observation::State(s) => self.agent.obs_tensor_state(s),
+        }
+    }
+
+    fn store_first(&mut self, obs: &Observation) -> Result<()> {
+        match (&mut self.replay, obs) {
+            (Replay::Pixels(r), Observation::Pixels(p)) => r.start_episode(p.latest())?,
+            (Replay::State(r), Observation::State(s)) => r.start_episode(s)?,
+            _ => bail!("observation kind does not match the replay"),
+        }
+        Ok(())
+    }
+
+    fn store(
+        &mut self,
+        action: &[f32],
+        reward: f32,
+        terminated: bool,
+        obs: &Observation,
+    ) -> Result<()> {
+        match (&mut self.replay, obs) {
+            (Replay::Pixels(r), Observation::Pixels(p)) => {
+                r.push(action, reward, terminated, p.latest())?
+            }
+            (Replay::State(r), Observation::State(s)) => r.push(action, reward, terminated, s)?,
+            _ => bail!("observation kind does not match the replay"),
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self) -> Result<BatchTensors> {
+        let b = self.config.batch_size;
+        Ok(match &self.replay {
+            Replay::Pixels(r) => {
+                let batch = r.sample(b, &mut self.rng)?;
+                let enc = self
+                    .config
+                    .agent
+                    .encoder
+                    .as_ref()
+                    .context("pixel runs have an encoder")?;
+                let shape = [b, batch.stack, 3, enc.height, enc.width];
+                self.agent.pixel_batch(
+                    &batch.obs,
+                    &batch.next_obs,
+                    &batch.action,
+                    &batch.reward,
+                    &batch.not_done,
+                    shape,
+                )
+            }
+            Replay::State(r) => {
+                let batch = r.sample(b, &mut self.rng)?;
+                self.agent.state_batch(
+                    &batch.obs,
+                    &batch.next_obs,
+                    &batch.action,
+                    &batch.reward,
+                    &batch.not_done,
+                )
+            }
+        })
+    }
+
+    /// Runs until `total_env_steps` (or the `stop_at` step), checkpointing at episode ends
+    /// that cross a multiple of `checkpoint_every`, and at the end. Evaluations run at
+    /// the first episode start at or after each multiple of `eval_every`, and at the end.
+    pub fn run(&mut self) -> Result<()> {
+        let total = self.config.total_env_steps;
+        let end = self.stop_at.map_or(total, |s| s.min(total));
+        let repeat = self.config.action_repeat as u64;
+        let dim = self.env.spec().action.dim;
+        eprintln!(
+            "train: {} ({:?}) seed {} | backend {} | {} -> {} env steps | run dir {}",
+            self.config.task,
+            self.config.observation,
+            self.config.seed,
+            self.config.backend,
+            self.env_step,
+            end,
+            self.run_dir.display()
+        );
+        let started = Instant::now();
+        let start_step = self.env_step;
+        let mut last_report = Instant::now();
+        let mut updates_since = 0u64;
+        let mut last_stats = UpdateStats::default();
+        while self.env_step < end {
+            if self.env_step >= self.next_eval {
+                self.evaluate_and_log()?;
+                self.next_eval += self.config.eval_every;
+            }
+            let mut obs = self.env.reset(Some(
+                self.config.seed.wrapping_mul(1_000_003) + self.episode,
+            ))?;
+            self.store_first(&obs)?;
+            let (mut ret, mut len) = (0.0f64, 0u64);
+            let episode_started = Instant::now();
+            let updates_at_start = self.agent.updates();
+            loop {
+                let action: Vec<f32> = if self.env_step < self.config.init_env_steps {
+                    (0..dim)
+                        .map(|_| self.rng.random_range(-1.0f32..=1.0))
+                        .collect()
+                } else {
+                    self.agent.act(self.obs_tensor(&obs), false)
+                };
+                let step = self.env.step(&action)?;
+                self.store(
+                    &action,
+                    step.reward as f32,
+                    step.terminated,
+                    &step.observation,
+                )?;
+                self.env_step += repeat;
+                ret += step.reward;
+                len += 1;
+                if self.env_step >= self.config.init_env_steps {
+                    let batch = self.sample()?;
+                    last_stats = self.agent.update(&batch, self.env_step);
+                    updates_since += 1;
+                }
+                obs = step.observation;
+                if last_report.elapsed().as_secs() >= 10 {
+                    let done = (self.env_step - start_step) as f64;
+                    let rate = done / started.elapsed().as_secs_f64();
+                    let eta = end.saturating_sub(self.env_step) as f64 / rate.max(1e-9);
+                    eprintln!(
+                        "  step {}/{} ({:.1}%) | episode {} | {:.2} updates/s | ETA {}",
+                        self.env_step,
+                        end,
+                        100.0 * self.env_step as f64 / end as f64,
+                        self.episode,
+                        updates_since as f64 / last_report.elapsed().as_secs_f64(),
+                        hms(eta)
+                    );
+                    last_report = Instant::now();
+                    updates_since = 0;
+                }
+                // The run ends at `end` env steps exactly, even inside an episode (a
+                // resumed run then starts a new one).
+                if step.terminated || step.truncated || self.env_step >= end {
+                    break;
+                }
+            }
+            let updates = self.agent.updates() - updates_at_start;
+            self.train_log.row(&[
+                self.env_step.to_string(),
+                self.episode.to_string(),
+                format!("{ret:.4}"),
+                len.to_string(),
+                cell(Some(last_stats.critic_loss).filter(|_| updates > 0)),
+                cell(last_stats.actor_loss),
+                cell(last_stats.transition_loss),
+                cell(last_stats.contrastive_loss),
+                cell(last_stats.reward_loss),
+                cell(Some(last_stats.alpha).filter(|_| updates > 0)),
+                cell(last_stats.beta),
+                cell(last_stats.intrinsic_reward),
+                format!(
+                    "{:.3}",
+                    updates as f64 / episode_started.elapsed().as_secs_f64()
+                ),
+            ])?;
+            eprintln!(
+                "  episode {} | env step {} | return {ret:.1}",
+                self.episode, self.env_step
+            );
+            self.episode += 1;
+            let crossed = self.env_step / self.config.checkpoint_every
+                > (self.env_step - len * repeat) / self.config.checkpoint_every;
+            if crossed || self.env_step >= end {
+                self.checkpoint()?;
+            }
+        }
+        if self.env_step >= total && self.next_eval <= self.env_step {
+            self.evaluate_and_log()?;
+            self.next_eval += self.config.eval_every;
+            self.checkpoint()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the checkpoint now.
+    pub fn checkpoint(&mut self) -> Result<()> {
+        let state = TrainState {
+            version: CHECKPOINT_VERSION,
+            config: self.config.clone(),
+            env_step: self.env_step,
+            episode: self.episode,
+            next_eval: self.next_eval,
+            rng: self.rng.clone(),
+            agent: self.agent.snapshot()?,
+        };
+        let replay = &self.replay;
+        checkpoint::save(&self.run_dir, &state, |path| match replay {
+            Replay::Pixels(r) => r.save(path),
+            Replay::State(r) => r.save(path),
+        })?;
+        eprintln!("  checkpoint at env step {}", self.env_step);
+        Ok(())
+    }
+
+    fn evaluate_and_log(&mut self) -> Result<()> {
+        let (mean, std, n) = self.evaluate(self.config.eval_episodes)?;
+        self.eval_log.row(&[
+            self.env_step.to_string(),
+            format!("{mean:.4}"),
+            format!("{std:.4}"),
+            n.to_string(),
+        ])?;
+        eprintln!(
+            "  eval at env step {}: {mean:.1} +- {std:.1} over {n} episodes",
+            self.env_step
+        );
+        Ok(())
+    }
+
+    /// Mean and standard deviation of the return of `episodes` evaluation episodes with
+    /// the policy's mean action.
+    pub fn evaluate(&mut self, episodes: usize) -> Result<(f64, f64, usize)> {
+        let mut returns = Vec::with_capacity(episodes);
+        for i in 0..episodes {
+            let seed = self.config.seed.wrapping_add(EVAL_SEED_OFFSET) + (self.env_step + i as u64);
+            let mut obs = self.eval_env.reset(Some(seed))?;
+            let mut ret = 0.0;
+            loop {
+                let action = self.agent.act(self.obs_tensor(&obs), true);
+                let step = self.eval_env.step(&action)?;
+                ret += step.reward;
+                obs = step.observation;
+                if step.terminated || step.truncated {
+                    break;
+                }
+            }
+            returns.push(ret);
+        }
+        let n = returns.len().max(1) as f64;
+        let mean = returns.iter().sum::<f64>() / n;
+        let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+        Ok((mean, std, returns.len()))
+    }
+}
+
+fn hms(seconds: f64) -> String {
+    let s = seconds.max(0.0) as u64;
+    format!("{}h{:02}m{:02}s", s / 3600, (s / 60) % 60, s % 60)
+}

@@ -1,0 +1,103 @@
+//! The training config: Table A2 defaults, TOML round trip, overrides and their errors.
+
+use simoun_train::{ObservationMode, TrainConfig};
+
+#[test]
+fn defaults_follow_table_a2() {
+    let c = TrainConfig::dmc("cartpole-swingup").unwrap();
+    assert_eq!(c.action_repeat, 8);
+    assert_eq!(
+        (c.total_env_steps, c.replay_capacity, c.batch_size),
+        (500_000, 500_000, 128)
+    );
+    assert_eq!(
+        (c.init_env_steps, c.eval_every, c.eval_episodes),
+        (1000, 20_000, 20)
+    );
+    assert_eq!(
+        (c.agent.critic_lr, c.agent.actor_lr, c.agent.alpha_lr),
+        (1e-3, 1e-3, 1e-4)
+    );
+    assert_eq!(
+        (c.agent.actor_update_every, c.agent.target_update_every),
+        (2, 2)
+    );
+    assert_eq!((c.agent.curiosity_c, c.agent.curiosity_lambda), (0.2, 2e-5));
+    assert_eq!(TrainConfig::dmc("finger-spin").unwrap().action_repeat, 2);
+    assert_eq!(
+        TrainConfig::dmc_state("walker-walk").unwrap().observation,
+        ObservationMode::State
+    );
+    c.validate().unwrap();
+}
+
+#[test]
+fn toml_round_trips() {
+    let c = TrainConfig::dmc("cheetah-run").unwrap();
+    let back: TrainConfig = toml::from_str(&c.to_toml()).unwrap();
+    assert_eq!(back, c);
+}
+
+#[test]
+fn overrides_reach_nested_keys_and_name_bad_ones() {
+    let c = TrainConfig::dmc("cartpole-swingup").unwrap();
+    let c = c
+        .with_overrides(&[
+            "batch_size=64".into(),
+            "agent.critic_lr=3e-4".into(),
+            "agent.encoder.frames=2".into(),
+            "agent.encoder.interaction=cross-attention".into(),
+            "agent.encoder.beta={ fixed = 0.5 }".into(),
+            "render_quality=fast".into(),
+        ])
+        .unwrap();
+    assert_eq!(c.batch_size, 64);
+    assert_eq!(c.agent.critic_lr, 3e-4);
+    let e = c.agent.encoder.as_ref().unwrap();
+    assert_eq!(e.frames, 2);
+    assert_eq!(e.beta, simoun_nn::BetaMode::Fixed(0.5));
+
+    let err = c
+        .clone()
+        .with_overrides(&["agent.critc_lr=1".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("unknown key `critc_lr`") && err.contains("critic_lr"),
+        "{err}"
+    );
+    let err = c
+        .clone()
+        .with_overrides(&["batch_size=big".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("batch_size") || err.contains("invalid type"),
+        "{err}"
+    );
+    let err = c
+        .clone()
+        .with_overrides(&["batch_size".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("key=value"), "{err}");
+    let bad = c.with_overrides(&["frame_size=120".into()]).unwrap();
+    let err = bad.validate().unwrap_err().to_string();
+    assert!(err.contains("frame_size"), "{err}");
+}
+
+#[test]
+fn config_files_with_errors_name_the_file_and_key() {
+    let dir = std::env::temp_dir().join(format!("simoun-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    let mut text = TrainConfig::dmc("cartpole-swingup").unwrap().to_toml();
+    text = text.replace("batch_size = 128", "batch_size = \"many\"");
+    std::fs::write(&path, text).unwrap();
+    let err = TrainConfig::from_file(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("bad.toml") && err.contains("batch_size"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -1,0 +1,124 @@
+//! A run killed with SIGKILL during training resumes from its last checkpoint with the
+//! checkpoint's replay, counters and generator, and finishes without logging a step twice.
+//! (That the agent's weights and optimizer moments continue exactly is tested in
+//! simoun-sac's `snapshot` test.)
+
+use simoun_replay::ReplayBuffer;
+use simoun_train::Trainer;
+use simoun_train::checkpoint::{load_state, locate};
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn steps(csv: &Path) -> Vec<u64> {
+    std::fs::read_to_string(csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_killed_run_resumes_from_its_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("simoun-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let sets = [
+        "total_env_steps=8000",
+        "init_env_steps=500",
+        "batch_size=32",
+        "eval_every=4000",
+        "eval_episodes=1",
+        "checkpoint_every=1000",
+        "agent.hidden_dim=64",
+    ];
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_simoun"));
+    cmd.args(["train", "--observation", "state", "--run-dir"])
+        .arg(&dir);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let mut child = cmd.spawn().expect("start simoun train");
+    let started = Instant::now();
+    loop {
+        if let Some(ck) = locate(&dir)
+            && load_state(&ck).is_ok_and(|s| s.env_step >= 3000)
+        {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "training ended before it could be killed"
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "no checkpoint within 5 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().unwrap();
+
+    let ck_dir = locate(&dir).expect("a complete checkpoint survives the kill");
+    let ck = load_state(&ck_dir).unwrap();
+    let replay = ReplayBuffer::<f32>::load(&ck_dir.join("replay.bin"), None).unwrap();
+    assert!(ck.env_step >= 3000 && ck.env_step < 8000);
+
+    let mut trainer = Trainer::resume(&dir).unwrap();
+    assert_eq!(trainer.env_step(), ck.env_step);
+    assert_eq!(trainer.episode(), ck.episode);
+    assert_eq!(
+        trainer.rng(),
+        &ck.rng,
+        "the trainer's generator is the checkpoint's"
+    );
+    assert_eq!(
+        trainer.agent().updates(),
+        ck.agent.updates,
+        "update counter"
+    );
+    assert_eq!(
+        trainer.replay_frames(),
+        replay.total_frames(),
+        "replay is the checkpoint's"
+    );
+    assert!(
+        steps(&dir.join("train.csv"))
+            .iter()
+            .all(|&s| s <= ck.env_step),
+        "rows logged after the checkpoint are dropped"
+    );
+
+    trainer.run().unwrap();
+    assert_eq!(trainer.env_step(), 8000);
+    for log in ["train.csv", "eval.csv"] {
+        let s = steps(&dir.join(log));
+        assert!(
+            s.windows(2).all(|w| w[0] < w[1]),
+            "{log}: steps strictly increase: {s:?}"
+        );
+    }
+    assert_eq!(steps(&dir.join("eval.csv")), vec![0, 4000, 8000]);
+    let header = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert!(header.starts_with("env_step,mean_return,std_return"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_run_dir_with_a_checkpoint_is_not_overwritten() {
+    let dir = std::env::temp_dir().join(format!("simoun-nooverwrite-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = simoun_train::TrainConfig::dmc_state("cartpole-swingup")
+        .unwrap()
+        .with_overrides(&[
+            "total_env_steps=1000".into(),
+            "init_env_steps=1000".into(),
+            "eval_episodes=1".into(),
+            "agent.hidden_dim=16".into(),
+        ])
+        .unwrap();
+    Trainer::new(config.clone(), &dir).unwrap().run().unwrap();
+    let err = Trainer::new(config, &dir).err().unwrap().to_string();
+    assert!(err.contains("--resume"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
