@@ -123,3 +123,33 @@ fn bad_configs_name_the_field() {
         .to_string();
     assert!(err.contains("encoder.frames"), "{err}");
 }
+
+#[test]
+fn every_curiosity_kind_adds_a_bonus_and_none_adds_nothing() {
+    use simoun_losses::CuriosityKind;
+    let device = Device::flex().autodiff();
+    let mut rng = StdRng::seed_from_u64(3);
+    let shape = [2, 3, 3, 32, 32];
+    let n = 2 * 3 * 3 * 32 * 32;
+    for kind in [
+        CuriosityKind::Simoun,
+        CuriosityKind::Icm,
+        CuriosityKind::Ficm,
+        CuriosityKind::None,
+    ] {
+        let mut config = AgentConfig::simoun_dmc(3, 32);
+        config.hidden_dim = 16;
+        config.aux_hidden_dim = 16;
+        config.curiosity = kind;
+        let mut agent = Agent::new(config, 0, 1, &device, 0).unwrap();
+        let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let batch = agent.pixel_batch(&obs, &next, &[0.1, -0.2], &[1.0; 2], &[1.0; 2], shape);
+        let stats = agent.update(&batch, 0);
+        assert_eq!(
+            stats.intrinsic_reward.is_some(),
+            kind != CuriosityKind::None,
+            "{kind:?}"
+        );
+    }
+}

@@ -11,13 +11,14 @@ use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::Gradients;
+use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{
     Augmentation, Contrastive, ContrastiveConfig, Curiosity, CuriosityConfig, CuriosityKind,
-    IntrinsicScale, RewardModel, TransitionModel, mse, random_conv, random_shift,
+    FICM_SIDE, IntrinsicScale, RewardModel, TransitionModel, mse, random_conv, random_shift,
 };
 use simoun_nn::{
     Actor, ActorConfig, DualPathConfig, DualPathEncoder, EncoderOutput, TwinCritic,
@@ -340,7 +341,8 @@ impl Agent {
             next_appearance: next_target.appearance.clone(),
             next_motion: next_target.motion.clone(),
             action: batch.action.clone(),
-            frame_change: None,
+            frame_change: (self.config.curiosity == CuriosityKind::Ficm && self.encoders.is_some())
+                .then(|| frame_change(&batch.obs, &batch.next_obs)),
         });
         let curiosity_loss = curiosity.map(|(errors, loss)| {
             let raw: Vec<f32> = errors
@@ -495,6 +497,16 @@ impl Agent {
             &self.device,
         )
     }
+}
+
+/// FICM's target: the newest frame's change `o_{t+1} - o_t`, grey, average-pooled to
+/// `FICM_SIDE x FICM_SIDE`, flattened to `[B, FICM_SIDE^2]`.
+fn frame_change(obs: &Tensor<5>, next_obs: &Tensor<5>) -> Tensor<2> {
+    let [b, k, c, h, w] = obs.dims();
+    let last = |x: &Tensor<5>| x.clone().narrow(1, k - 1, 1).reshape([b, c, h, w]);
+    let change = (last(next_obs) - last(obs)).mean_dim(1);
+    let pooled = adaptive_avg_pool2d(change, [FICM_SIDE, FICM_SIDE]);
+    pooled.reshape([b, FICM_SIDE * FICM_SIDE]).detach()
 }
 
 fn detach_output(o: EncoderOutput) -> EncoderOutput {
