@@ -94,16 +94,7 @@ impl Trainer {
         std::fs::create_dir_all(run_dir)
             .with_context(|| format!("creating {}", run_dir.display()))?;
         std::fs::write(run_dir.join("config.toml"), config.to_toml())?;
-        let env = make_env(&config)?;
-        let (state_dim, action_dim) = dims(env.as_ref());
-        let device = device(&config.backend)?;
-        let agent = Agent::new(
-            config.agent.clone(),
-            state_dim,
-            action_dim,
-            &device,
-            config.seed,
-        )?;
+        let (env, agent, _) = Self::env_and_agent(&config)?;
         let replay = Self::make_replay(&config, env.as_ref())?;
         Ok(Self {
             eval_env: make_env(&config)?,
@@ -130,16 +121,7 @@ impl Trainer {
             .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?;
         let state = checkpoint::load_state(&dir)?;
         let config = state.config.clone();
-        let env = make_env(&config)?;
-        let (state_dim, action_dim) = dims(env.as_ref());
-        let device = device(&config.backend)?;
-        let mut agent = Agent::new(
-            config.agent.clone(),
-            state_dim,
-            action_dim,
-            &device,
-            config.seed,
-        )?;
+        let (env, mut agent, device) = Self::env_and_agent(&config)?;
         agent.restore(&state.agent)?;
         // The device's generator cannot be saved: re-seed it from the position in the run.
         device.seed(config.seed ^ state.env_step);
@@ -173,6 +155,21 @@ impl Trainer {
             config,
             stop_at: None,
         })
+    }
+
+    /// The training env and a fresh agent sized for it, on the config's device.
+    fn env_and_agent(config: &TrainConfig) -> Result<(Box<dyn Env>, Agent, Device)> {
+        let env = make_env(config)?;
+        let (state_dim, action_dim) = dims(env.as_ref());
+        let device = device(&config.backend)?;
+        let agent = Agent::new(
+            config.agent.clone(),
+            state_dim,
+            action_dim,
+            &device,
+            config.seed,
+        )?;
+        Ok((env, agent, device))
     }
 
     fn replay_config(config: &TrainConfig, env: &dyn Env) -> ReplayConfig {
