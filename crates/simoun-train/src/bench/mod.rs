@@ -1,8 +1,10 @@
 //! `simoun bench`: measurements printed side by side with their references.
 
 mod env_steps;
+mod replay;
 
 pub use env_steps::{EnvBenchArgs, bench_env};
+pub use replay::{ReplayBenchArgs, bench_replay};
 
 /// Median of a non-empty list.
 pub fn median(mut v: Vec<f64>) -> f64 {

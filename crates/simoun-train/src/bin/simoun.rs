@@ -1,7 +1,7 @@
 //! `simoun`: the command line behind `cargo xtask train|eval|bench`.
 
 use anyhow::{Context, Result, bail};
-use simoun_train::bench::{EnvBenchArgs, bench_env};
+use simoun_train::bench::{EnvBenchArgs, ReplayBenchArgs, bench_env, bench_replay};
 use simoun_train::{ObservationMode, TrainConfig, Trainer};
 use std::path::PathBuf;
 
@@ -17,7 +17,9 @@ commands:
   eval RUN_DIR [--episodes N]
       evaluate a run's last checkpoint with the mean action
   bench env [--task NAME] [--action-repeat N] [--steps N] [--repeats N]
-      pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)";
+      pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)
+  bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
+      replay bytes per transition, batch sampling time, and one update for scale";
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -95,7 +97,7 @@ fn eval(args: &[String]) -> Result<()> {
 
 fn bench(args: &[String]) -> Result<()> {
     let Some(part) = args.first() else {
-        bail!("bench needs a part: env\n{USAGE}");
+        bail!("bench needs a part: env or replay\n{USAGE}");
     };
     let opts = Options::parse(&args[1..])?;
     match part.as_str() {
@@ -111,7 +113,16 @@ fn bench(args: &[String]) -> Result<()> {
                 root,
             })
         }
-        other => bail!("unknown bench part `{other}` (available: env)"),
+        "replay" => {
+            opts.only(&["transitions", "batch", "repeats", "skip-update"])?;
+            bench_replay(&ReplayBenchArgs {
+                transitions: opts.number("transitions")?.map_or(50_000, |n| n as usize),
+                batch: opts.number("batch")?.map_or(128, |n| n as usize),
+                repeats: opts.number("repeats")?.map_or(5, |n| n as usize),
+                skip_update: opts.get("skip-update") == Some("true"),
+            })
+        }
+        other => bail!("unknown bench part `{other}` (available: env, replay)"),
     }
 }
 
