@@ -10,7 +10,7 @@ use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
 use simoun_envs::wrappers::{ActionRepeat, FrameStack};
 use simoun_envs::{Env, Observation};
-use simoun_replay::{ReplayBuffer, ReplayConfig};
+use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors, UpdateStats};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -51,6 +51,25 @@ pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
         (ObservationMode::Pixels, Some(e)) => Box::new(FrameStack::new(env, e.frames)?),
         _ => Box::new(env),
     })
+}
+
+/// Device tensors of a sampled pixel batch of `height x width` frames (augmented views
+/// for the appearance path included).
+pub fn pixel_tensors(
+    agent: &mut Agent,
+    batch: &Batch<u8>,
+    height: usize,
+    width: usize,
+) -> BatchTensors {
+    let shape = [batch.size, batch.stack, 3, height, width];
+    agent.pixel_batch(
+        &batch.obs,
+        &batch.next_obs,
+        &batch.action,
+        &batch.reward,
+        &batch.not_done,
+        shape,
+    )
 }
 
 /// The state size and action size of an environment.
@@ -277,15 +296,7 @@ impl Trainer {
                     .encoder
                     .as_ref()
                     .context("pixel runs have an encoder")?;
-                let shape = [b, batch.stack, 3, enc.height, enc.width];
-                self.agent.pixel_batch(
-                    &batch.obs,
-                    &batch.next_obs,
-                    &batch.action,
-                    &batch.reward,
-                    &batch.not_done,
-                    shape,
-                )
+                pixel_tensors(&mut self.agent, &batch, enc.height, enc.width)
             }
             Replay::State(r) => {
                 let batch = r.sample(b, &mut self.rng)?;

@@ -3,6 +3,7 @@
 //! the time of one full Simoun update at the same batch size, in one run.
 
 use super::median;
+use crate::trainer::pixel_tensors;
 use anyhow::Result;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -83,18 +84,10 @@ pub fn bench_replay(args: &ReplayBenchArgs) -> Result<()> {
         let device = burn::tensor::Device::flex().autodiff();
         let mut agent = Agent::new(AgentConfig::simoun_dmc(3, 84), 0, 6, &device, 0)?;
         let batch = buffer.sample(args.batch, &mut rng)?;
-        let shape = [args.batch, 3, 3, 84, 84];
         let mut times = Vec::new();
         for i in 0..=args.repeats.max(1) {
             let t = Instant::now();
-            let tensors = agent.pixel_batch(
-                &batch.obs,
-                &batch.next_obs,
-                &batch.action,
-                &batch.reward,
-                &batch.not_done,
-                shape,
-            );
+            let tensors = pixel_tensors(&mut agent, &batch, 84, 84);
             agent.update(&tensors, i as u64);
             if i > 0 {
                 times.push(t.elapsed().as_secs_f64() * 1e3);
