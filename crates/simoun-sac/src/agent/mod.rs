@@ -43,8 +43,6 @@ pub struct BatchTensors {
     pub reward: Tensor<2>,
     /// 0 after terminal steps `[B, 1]`.
     pub not_done: Tensor<2>,
-    /// Environment rewards on the host, for the intrinsic bonus.
-    pub reward_host: Vec<f32>,
 }
 
 /// What one update measured (for the training log).
@@ -315,7 +313,6 @@ impl Agent {
             ),
             reward: col(reward),
             not_done: col(not_done),
-            reward_host: reward.to_vec(),
         }
     }
 
