@@ -4,9 +4,9 @@
 //! `Initializer::Orthogonal` performs its QR with tensor ops, which takes minutes for the
 //! 39,200 x 50 head of an 84x84 encoder.
 
+use crate::conv::ValidConv2d;
 use burn::module::Param;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
-use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
+use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 
 /// The ReLU gain `sqrt(2)` used for conv layers followed by ReLU.
@@ -74,14 +74,15 @@ pub fn linear(d_input: usize, d_output: usize, device: &Device) -> Linear {
 }
 
 /// A `k x k` convolution with an orthogonal weight (ReLU gain), zero bias, no padding.
-pub fn conv(c_in: usize, c_out: usize, kernel: usize, stride: usize, device: &Device) -> Conv2d {
-    let mut layer = Conv2dConfig::new([c_in, c_out], [kernel, kernel])
-        .with_stride([stride, stride])
-        .with_padding(PaddingConfig2d::Valid)
-        .init(device);
-    layer.weight = orthogonal([c_out, c_in, kernel, kernel], RELU_GAIN, device);
-    layer.bias = Some(Param::from_tensor(Tensor::zeros([c_out], device)));
-    layer
+pub fn conv(
+    c_in: usize,
+    c_out: usize,
+    kernel: usize,
+    stride: usize,
+    device: &Device,
+) -> ValidConv2d {
+    let weight = orthogonal([c_out, c_in, kernel, kernel], RELU_GAIN, device).val();
+    ValidConv2d::new(weight, Tensor::zeros([c_out], device), stride)
 }
 
 #[cfg(test)]

@@ -16,10 +16,10 @@
 //! Keys and values are average-pooled to about `pool_to x pool_to` positions (**[R]**):
 //! full `N x N` attention over DMControl's 35x35 maps would take 1.5 M scores per sample.
 
+use crate::conv::ValidConv2d;
 use crate::init;
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::nn::conv::Conv2d;
 use burn::nn::pool::AvgPool2dConfig;
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Tensor};
@@ -112,10 +112,10 @@ pub struct Interaction {
 
 #[derive(Module, Debug)]
 struct Structural {
-    query: Conv2d,
-    key: Conv2d,
-    motion_out: Conv2d,
-    gate: Conv2d,
+    query: ValidConv2d,
+    key: ValidConv2d,
+    motion_out: ValidConv2d,
+    gate: ValidConv2d,
     beta: Option<Param<Tensor<1>>>,
     #[module(skip)]
     fixed_beta: f32,
@@ -123,10 +123,10 @@ struct Structural {
 
 #[derive(Module, Debug)]
 struct CrossAttention {
-    query_a: Conv2d,
-    key_m: Conv2d,
-    value_m: Conv2d,
-    value_a: Conv2d,
+    query_a: ValidConv2d,
+    key_m: ValidConv2d,
+    value_m: ValidConv2d,
+    value_a: ValidConv2d,
 }
 
 impl Interaction {

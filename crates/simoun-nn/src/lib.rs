@@ -7,6 +7,7 @@
 //! SAC's heads on that state.
 
 pub mod actor;
+pub mod conv;
 pub mod critic;
 pub mod dual_path;
 pub mod fusion;
@@ -17,6 +18,7 @@ pub mod mlp;
 pub mod trunk;
 
 pub use actor::{Actor, ActorConfig, PolicySample};
+pub use conv::{ValidConv2d, conv2d_valid};
 pub use critic::{TwinCritic, TwinCriticConfig};
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
 pub use fusion::{Fusion, FusionKind};

@@ -1,9 +1,9 @@
 //! The conv trunk of each path: four 3x3 convolutions of 32 channels with ReLU.
 
+use crate::conv::ValidConv2d;
 use crate::init;
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
@@ -49,7 +49,7 @@ impl ConvTrunkConfig {
 /// Four conv + ReLU layers: `[B, C_in, H, W] -> [B, 32, h, w]`.
 #[derive(Module, Debug)]
 pub struct ConvTrunk {
-    convs: Vec<Conv2d>,
+    convs: Vec<ValidConv2d>,
 }
 
 impl ConvTrunk {

@@ -2,9 +2,11 @@
 
 mod env_steps;
 mod replay;
+mod update;
 
 pub use env_steps::{EnvBenchArgs, bench_env};
 pub use replay::{ReplayBenchArgs, bench_replay};
+pub use update::{UpdateBenchArgs, bench_update};
 
 /// Median of a non-empty list.
 pub fn median(mut v: Vec<f64>) -> f64 {

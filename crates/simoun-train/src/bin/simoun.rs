@@ -1,7 +1,9 @@
 //! `simoun`: the command line behind `cargo xtask train|eval|bench`.
 
 use anyhow::{Context, Result, bail};
-use simoun_train::bench::{EnvBenchArgs, ReplayBenchArgs, bench_env, bench_replay};
+use simoun_train::bench::{
+    EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
+};
 use simoun_train::{ObservationMode, TrainConfig, Trainer};
 use std::path::PathBuf;
 
@@ -19,7 +21,10 @@ commands:
   bench env [--task NAME] [--action-repeat N] [--steps N] [--repeats N]
       pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)
   bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
-      replay bytes per transition, batch sampling time, and one update for scale";
+      replay bytes per transition, batch sampling time, and one update for scale
+  bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--slow-references true]
+      [--only-default true] [--skip-reference true]
+      one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -97,7 +102,7 @@ fn eval(args: &[String]) -> Result<()> {
 
 fn bench(args: &[String]) -> Result<()> {
     let Some(part) = args.first() else {
-        bail!("bench needs a part: env or replay\n{USAGE}");
+        bail!("bench needs a part: env, replay or update\n{USAGE}");
     };
     let opts = Options::parse(&args[1..])?;
     match part.as_str() {
@@ -122,7 +127,41 @@ fn bench(args: &[String]) -> Result<()> {
                 skip_update: opts.get("skip-update") == Some("true"),
             })
         }
-        other => bail!("unknown bench part `{other}` (available: env, replay)"),
+        "update" => {
+            opts.only(&[
+                "batch",
+                "encoder-batch",
+                "size",
+                "repeats",
+                "slow-references",
+                "only-default",
+                "skip-reference",
+            ])?;
+            let root = repo_root()?;
+            let batches = match opts.get("batch") {
+                Some(list) => list
+                    .split(',')
+                    .map(|b| {
+                        b.trim()
+                            .parse::<usize>()
+                            .with_context(|| format!("--batch: `{b}` is not a batch size"))
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+                None => vec![128, 64],
+            };
+            bench_update(&UpdateBenchArgs {
+                batches,
+                encoder_batch: opts.number("encoder-batch")?.map_or(128, |n| n as usize),
+                size: opts.number("size")?.map_or(84, |n| n as usize),
+                repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
+                slow_references: opts.get("slow-references") == Some("true"),
+                only_default: opts.get("only-default") == Some("true"),
+                skip_reference: opts.get("skip-reference") == Some("true"),
+                python: root.join(".venv/bin/python"),
+                root,
+            })
+        }
+        other => bail!("unknown bench part `{other}` (available: env, replay, update)"),
     }
 }
 

@@ -1,0 +1,203 @@
+//! The host convolution as a burn backend extension: a forward op for the CPU backends
+//! and an `Autodiff` route whose backward pass is ours (the default backward of burn's
+//! `conv2d` goes through a transposed convolution, the slow part on flex and ndarray).
+
+// burn marks ndarray deprecated; it stays one of our supported CPU backends.
+#![allow(deprecated)]
+
+use super::host::{self, ConvGeometry};
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Backend, TensorMetadata, backend_extension, try_read_sync};
+use burn::tensor::{DType, TensorData};
+
+/// A valid (unpadded) square-kernel convolution computed on host buffers.
+#[backend_extension(
+    Flex: cfg(feature = "flex"),
+    NdArray: cfg(feature = "ndarray"),
+    Autodiff,
+)]
+pub trait HostConvOps: Backend {
+    /// `conv(x, weight) + bias` with the given stride: x `[B, C, H, W]`, weight
+    /// `[O, C, k, k]`, bias `[O]`.
+    fn host_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+    ) -> FloatTensor<Self>;
+}
+
+/// Read access to a float tensor's values as one contiguous `f32` slice.
+pub trait HostRead: Backend {
+    /// Calls `f` on the tensor's values (a copy only where the backend needs one).
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        f(&to_host::<Self>(t.clone()))
+    }
+}
+
+#[cfg(feature = "flex")]
+impl HostRead for burn::backend::Flex {
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        match t.as_slice::<f32>() {
+            Some(values) => f(values),
+            None => f(&to_host::<Self>(t.clone())),
+        }
+    }
+}
+
+#[cfg(feature = "ndarray")]
+impl HostRead for burn::backend::NdArray {}
+
+#[cfg(feature = "flex")]
+impl HostConvOps for burn::backend::Flex {
+    fn host_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+    ) -> FloatTensor<Self> {
+        forward_on_host::<Self>(&x, &weight, &bias, stride)
+    }
+}
+
+#[cfg(feature = "ndarray")]
+impl HostConvOps for burn::backend::NdArray {
+    fn host_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+    ) -> FloatTensor<Self> {
+        forward_on_host::<Self>(&x, &weight, &bias, stride)
+    }
+}
+
+/// The forward pass on any backend that can lend its buffers.
+fn forward_on_host<B: HostRead>(
+    x: &FloatTensor<B>,
+    weight: &FloatTensor<B>,
+    bias: &FloatTensor<B>,
+    stride: usize,
+) -> FloatTensor<B> {
+    let g = geometry(x, weight, stride);
+    let y = B::with_host(x, |x| {
+        B::with_host(weight, |w| {
+            B::with_host(bias, |b| host::forward(&g, x, w, b))
+        })
+    });
+    from_host::<B, 4>(y, [g.batch, g.c_out, g.h_out(), g.w_out()], &x.device())
+}
+
+/// Our backward for [`HostConvOps::host_conv2d`]: parents `[x, weight, bias]`.
+#[derive(Debug)]
+struct HostConv2dBackward;
+
+impl<B: HostRead> Backward<B, 3> for HostConv2dBackward {
+    /// The input, the weight and the stride.
+    type State = (FloatTensor<B>, FloatTensor<B>, usize);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_weight, node_bias] = ops.parents;
+        let dy = grads.consume::<B>(&ops.node);
+        let (x, weight, stride) = ops.state;
+        let device = dy.device();
+        let g = geometry(&x, &weight, stride);
+        let weight_shape = weight.shape().dims::<4>();
+        if let Some(node) = node_x {
+            let dx = B::with_host(&weight, |w| {
+                B::with_host(&dy, |dy| host::input_grad(&g, w, dy))
+            });
+            let shape = [g.batch, g.c_in, g.h_in, g.w_in];
+            grads.register::<B>(node.id, from_host::<B, 4>(dx, shape, &device));
+        }
+        if node_weight.is_some() || node_bias.is_some() {
+            let (dw, db) = B::with_host(&x, |x| {
+                B::with_host(&dy, |dy| host::weight_and_bias_grad(&g, x, dy))
+            });
+            if let Some(node) = node_weight {
+                grads.register::<B>(node.id, from_host::<B, 4>(dw, weight_shape, &device));
+            }
+            if let Some(node) = node_bias {
+                grads.register::<B>(node.id, from_host::<B, 1>(db, [g.c_out], &device));
+            }
+        }
+    }
+}
+
+impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<B, C> {
+    fn host_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+    ) -> FloatTensor<Self> {
+        let nodes = [x.node(), weight.node(), bias.node()];
+        let (x, weight, bias) = (
+            x.into_primitive(),
+            weight.into_primitive(),
+            bias.into_primitive(),
+        );
+        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride);
+        match HostConv2dBackward
+            .prepare::<C>(nodes)
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish((x, weight, stride), y),
+            OpsKind::UnTracked(prep) => prep.finish(y),
+        }
+    }
+}
+
+/// The geometry of a convolution of `x` by `weight`.
+fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize) -> ConvGeometry {
+    let [batch, c_in, h_in, w_in] = x.shape().dims::<4>();
+    let [c_out, w_c_in, kh, kw] = weight.shape().dims::<4>();
+    assert_eq!(
+        c_in, w_c_in,
+        "conv: input has {c_in} channels, weight expects {w_c_in}"
+    );
+    assert_eq!(
+        kh, kw,
+        "conv: only square kernels are supported, got {kh}x{kw}"
+    );
+    assert!(
+        h_in >= kh && w_in >= kw && stride >= 1,
+        "conv: a {kh}x{kw} kernel does not fit a {h_in}x{w_in} input (stride {stride})"
+    );
+    ConvGeometry {
+        batch,
+        c_in,
+        h_in,
+        w_in,
+        c_out,
+        kernel: kh,
+        stride,
+    }
+}
+
+/// The contiguous `f32` values of a tensor (CPU backends: at most one copy).
+fn to_host<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
+    let data = try_read_sync(B::float_into_data(t))
+        .expect("a CPU backend reads synchronously")
+        .expect("reading a CPU tensor cannot fail");
+    let data = if data.dtype() == DType::F32 {
+        data
+    } else {
+        data.convert::<f32>()
+    };
+    data.try_into_vec::<f32>().expect("converted to f32")
+}
+
+/// A tensor of `B` holding `values` in `shape`.
+fn from_host<B: Backend, const D: usize>(
+    values: Vec<f32>,
+    shape: [usize; D],
+    device: &B::Device,
+) -> FloatTensor<B> {
+    B::float_from_data(TensorData::new(values, shape), device)
+}

@@ -1,0 +1,38 @@
+//! A convolution layer with learnable weight and bias and no padding.
+
+use super::conv2d_valid;
+use burn::module::{Module, Param};
+use burn::tensor::Tensor;
+
+/// `[B, C_in, H, W] -> [B, C_out, (H - k) / s + 1, (W - k) / s + 1]`, through
+/// [`conv2d_valid`] so the CPU backends get the host op.
+#[derive(Module, Debug)]
+pub struct ValidConv2d {
+    /// `[C_out, C_in, k, k]`.
+    pub weight: Param<Tensor<4>>,
+    /// `[C_out]`.
+    pub bias: Param<Tensor<1>>,
+    #[module(skip)]
+    stride: usize,
+}
+
+impl ValidConv2d {
+    /// A layer from its parameters.
+    pub fn new(weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Self {
+        Self {
+            weight: Param::from_tensor(weight),
+            bias: Param::from_tensor(bias),
+            stride,
+        }
+    }
+
+    /// The convolution of an image batch.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        conv2d_valid(x, self.weight.val(), self.bias.val(), self.stride)
+    }
+
+    /// The stride in both directions.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+}

@@ -1,0 +1,80 @@
+//! Valid (unpadded) convolutions, the encoder's only convolution kind.
+//!
+//! On the CPU backends (flex, ndarray) the convolution and both of its gradients run as
+//! im2col + GEMM on host buffers ([`host`]), hooked into burn through a backend extension
+//! ([`extension`]); elsewhere (GPU backends, libtorch) burn's own `conv2d` runs. Both give
+//! the same numbers within float rounding (tests/conv.rs).
+
+pub mod extension;
+pub mod host;
+mod layer;
+
+pub use extension::HostConvOps;
+pub use layer::ValidConv2d;
+
+use burn::backend::{Dispatch, DispatchDevice};
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Device, Tensor};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Which implementation [`conv2d_valid`] uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConvImplementation {
+    /// The host im2col + GEMM op on flex and ndarray, burn's `conv2d` elsewhere.
+    Auto,
+    /// burn's `conv2d` everywhere (the reference, and the baseline of `bench update`).
+    Burn,
+}
+
+static FORCE_BURN: AtomicBool = AtomicBool::new(false);
+
+/// Chooses the convolution for the whole process (benchmarks compare the two).
+pub fn set_conv_implementation(implementation: ConvImplementation) {
+    FORCE_BURN.store(
+        implementation == ConvImplementation::Burn,
+        Ordering::Relaxed,
+    );
+}
+
+/// The implementation [`conv2d_valid`] uses now.
+pub fn conv_implementation() -> ConvImplementation {
+    if FORCE_BURN.load(Ordering::Relaxed) {
+        ConvImplementation::Burn
+    } else {
+        ConvImplementation::Auto
+    }
+}
+
+/// Whether the host op serves `device` (flex or ndarray, with or without autodiff).
+pub fn host_conv_serves(device: &Device) -> bool {
+    fn serves(device: &DispatchDevice) -> bool {
+        match device {
+            #[cfg(feature = "flex")]
+            DispatchDevice::Flex(_) => true,
+            #[cfg(feature = "ndarray")]
+            DispatchDevice::NdArray(_) => true,
+            DispatchDevice::Autodiff(inner) => serves(&inner.clone().inner()),
+            #[allow(unreachable_patterns)]
+            _ => false,
+        }
+    }
+    serves(device.as_dispatch())
+}
+
+/// `conv(x, weight) + bias` without padding: x `[B, C, H, W]`, weight `[O, C, k, k]`,
+/// bias `[O]`, output `[B, O, (H - k) / stride + 1, (W - k) / stride + 1]`.
+pub fn conv2d_valid(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
+    if conv_implementation() == ConvImplementation::Auto && host_conv_serves(&x.device()) {
+        let y = <Dispatch as HostConvOps>::host_conv2d(
+            x.into_dispatch(),
+            weight.into_dispatch(),
+            bias.into_dispatch(),
+            stride,
+        );
+        Tensor::from_dispatch(y)
+    } else {
+        let options = ConvOptions::new([stride, stride], [0, 0], [1, 1], 1);
+        conv2d(x, weight, Some(bias), options)
+    }
+}

@@ -1,0 +1,124 @@
+//! The host convolution equals burn's `conv2d`, forward and both gradients, on every CPU
+//! backend: a wrong index in im2col, col2im or a GEMM stride would break these.
+
+#![allow(deprecated)]
+
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Device, Distribution, Tensor};
+use simoun_nn::conv::{conv2d_valid, host_conv_serves};
+
+fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap()
+}
+
+fn assert_close(what: &str, got: &[f32], want: &[f32]) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= 1e-4 * scale,
+            "{what}[{i}]: {g} vs {w} (scale {scale})"
+        );
+    }
+}
+
+/// `(batch, c_in, h, w, c_out, kernel, stride)` as the encoder uses them, and odd ones.
+const CASES: [(usize, usize, usize, usize, usize, usize, usize); 5] = [
+    (4, 9, 21, 21, 8, 3, 2),
+    (3, 8, 12, 11, 8, 3, 1),
+    (2, 6, 17, 19, 5, 3, 2),
+    (3, 8, 7, 7, 4, 1, 1),
+    (2, 3, 9, 8, 2, 1, 2),
+];
+
+fn cpu_devices() -> Vec<Device> {
+    vec![Device::flex(), Device::ndarray()]
+}
+
+fn check_gradients(device: Device, x_needs_grad: bool) {
+    let device = device.autodiff();
+    device.seed(7);
+    assert!(host_conv_serves(&device));
+    for (b, c, h, w, o, k, s) in CASES {
+        let x = Tensor::<4>::random([b, c, h, w], Distribution::Normal(0.0, 1.0), &device);
+        let weight = Tensor::<4>::random([o, c, k, k], Distribution::Normal(0.0, 0.3), &device);
+        let bias = Tensor::<1>::random([o], Distribution::Normal(0.0, 1.0), &device);
+        let ho = (h - k) / s + 1;
+        let wo = (w - k) / s + 1;
+        let r = Tensor::<4>::random([b, o, ho, wo], Distribution::Normal(0.0, 1.0), &device);
+
+        let run = |ours: bool| {
+            let x = if x_needs_grad {
+                x.clone().require_grad()
+            } else {
+                x.clone()
+            };
+            let weight = weight.clone().require_grad();
+            let bias = bias.clone().require_grad();
+            let y = if ours {
+                conv2d_valid(x.clone(), weight.clone(), bias.clone(), s)
+            } else {
+                let options = ConvOptions::new([s, s], [0, 0], [1, 1], 1);
+                conv2d(x.clone(), weight.clone(), Some(bias.clone()), options)
+            };
+            let grads = (y.clone() * r.clone()).sum().backward();
+            let dx = x.grad(&grads).map(to_vec);
+            (
+                to_vec(y),
+                dx,
+                to_vec(weight.grad(&grads).unwrap()),
+                to_vec(bias.grad(&grads).unwrap()),
+            )
+        };
+        let (y, dx, dw, db) = run(true);
+        let (y_ref, dx_ref, dw_ref, db_ref) = run(false);
+        let case = format!(
+            "{:?} {b}x{c}x{h}x{w} -> {o}, k{k} s{s}",
+            device.clone().inner()
+        );
+        assert_close(&format!("{case} y"), &y, &y_ref);
+        assert_close(&format!("{case} dW"), &dw, &dw_ref);
+        assert_close(&format!("{case} db"), &db, &db_ref);
+        match (dx, dx_ref) {
+            (Some(dx), Some(dx_ref)) => assert_close(&format!("{case} dx"), &dx, &dx_ref),
+            (None, None) => assert!(!x_needs_grad),
+            (a, b) => panic!("{case}: dx present {} vs {}", a.is_some(), b.is_some()),
+        }
+    }
+}
+
+#[test]
+fn gradients_equal_burns_conv2d() {
+    for device in cpu_devices() {
+        check_gradients(device, true);
+    }
+}
+
+#[test]
+fn weight_gradients_without_an_input_gradient() {
+    for device in cpu_devices() {
+        check_gradients(device, false);
+    }
+}
+
+#[test]
+fn forward_without_autodiff_equals_burns_conv2d() {
+    for device in cpu_devices() {
+        device.seed(3);
+        for (b, c, h, w, o, k, s) in CASES {
+            let x = Tensor::<4>::random([b, c, h, w], Distribution::Normal(0.0, 1.0), &device);
+            let weight = Tensor::<4>::random([o, c, k, k], Distribution::Normal(0.0, 0.3), &device);
+            let bias = Tensor::<1>::random([o], Distribution::Normal(0.0, 1.0), &device);
+            let options = ConvOptions::new([s, s], [0, 0], [1, 1], 1);
+            let want = to_vec(conv2d(
+                x.clone(),
+                weight.clone(),
+                Some(bias.clone()),
+                options,
+            ));
+            let got = to_vec(conv2d_valid(x, weight, bias, s));
+            assert_close("forward", &got, &want);
+        }
+    }
+}

@@ -1,0 +1,261 @@
+//! The cost of learning: one encoder training step (the measurement of platform.md) and
+//! one full Simoun update (Eq. 2 with every loss on), per CPU backend and convolution,
+//! next to the PyTorch reference (`bench/python/simoun_update.py`) run in the same call.
+
+use super::median;
+use crate::trainer::pixel_tensors;
+use anyhow::{Context, Result};
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Distribution, Tensor};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use simoun_nn::conv::{ConvImplementation, set_conv_implementation};
+use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig};
+use simoun_replay::{ReplayBuffer, ReplayConfig};
+use simoun_sac::{Agent, AgentConfig};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+/// What `bench update` measures.
+#[derive(Debug, Clone)]
+pub struct UpdateBenchArgs {
+    /// Batch sizes of the full update.
+    pub batches: Vec<usize>,
+    /// Batch size of the encoder step.
+    pub encoder_batch: usize,
+    /// Frame height and width.
+    pub size: usize,
+    /// Timed repetitions after one warm-up.
+    pub repeats: usize,
+    /// Also time burn's own conv on ndarray (about 20 s per encoder step at batch 128).
+    pub slow_references: bool,
+    /// Time only the default training variant (for profiling).
+    pub only_default: bool,
+    /// Do not run the PyTorch reference.
+    pub skip_reference: bool,
+    /// The venv's Python, for the PyTorch reference.
+    pub python: PathBuf,
+    /// The repository root (where `bench/python` lives).
+    pub root: PathBuf,
+}
+
+/// A backend and the convolution it runs.
+#[derive(Debug, Clone, Copy)]
+struct Variant {
+    name: &'static str,
+    backend: &'static str,
+    conv: ConvImplementation,
+}
+
+impl Variant {
+    fn device(&self) -> Device {
+        match self.backend {
+            #[allow(deprecated)]
+            "ndarray" => Device::ndarray().autodiff(),
+            _ => Device::flex().autodiff(),
+        }
+    }
+}
+
+/// The measured variants, the default training one first.
+fn variants(slow_references: bool) -> Vec<Variant> {
+    let mut v = vec![
+        Variant {
+            name: "flex, host conv (default)",
+            backend: "flex",
+            conv: ConvImplementation::Auto,
+        },
+        Variant {
+            name: "flex, burn conv",
+            backend: "flex",
+            conv: ConvImplementation::Burn,
+        },
+        Variant {
+            name: "ndarray, host conv",
+            backend: "ndarray",
+            conv: ConvImplementation::Auto,
+        },
+    ];
+    if slow_references {
+        v.push(Variant {
+            name: "ndarray, burn conv",
+            backend: "ndarray",
+            conv: ConvImplementation::Burn,
+        });
+    }
+    v
+}
+
+/// The network of platform.md's measurement: four 3x3 convs of 32 channels on 9 input
+/// channels, FC 50, LayerNorm, tanh.
+#[derive(Module, Debug)]
+struct EncoderStep {
+    trunk: ConvTrunk,
+    head: FeatureHead,
+}
+
+fn time_encoder_step(device: &Device, batch: usize, size: usize, repeats: usize) -> f64 {
+    device.seed(0);
+    let trunk = ConvTrunkConfig::new(9);
+    let (h, w) = trunk.output_size(size, size);
+    let mut model = EncoderStep {
+        trunk: trunk.init(device),
+        head: FeatureHeadConfig::new(32 * h * w).init(device),
+    };
+    let mut optim = AdamConfig::new().init();
+    let x = Tensor::<4>::random(
+        [batch, 9, size, size],
+        Distribution::Uniform(0.0, 1.0),
+        device,
+    );
+    let mut times = Vec::new();
+    for i in 0..=repeats {
+        let t = Instant::now();
+        let features = model.head.forward(model.trunk.forward(x.clone()));
+        let mut grads = features.powi_scalar(2).mean().backward();
+        let g = GradientsParams::from_module(&mut grads, &model);
+        model = optim.step(1e-3, model, g);
+        // Reading one value waits for lazy backends.
+        let _ = model
+            .head
+            .forward(model.trunk.forward(x.clone().narrow(0, 0, 1)))
+            .into_data();
+        if i > 0 {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    median(times)
+}
+
+fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) -> Result<f64> {
+    let frame_len = 3 * size * size;
+    let mut buffer = ReplayBuffer::<u8>::new(ReplayConfig {
+        capacity: 2_000,
+        frame_len,
+        stack: 3,
+        action_dim: 1,
+    })?;
+    let mut rng = StdRng::seed_from_u64(0);
+    let mut frame: Vec<u8> = (0..frame_len).map(|i| (i * 7 % 251) as u8).collect();
+    buffer.start_episode(&frame)?;
+    for t in 0..1_000 {
+        frame.rotate_left(3 + t % 5);
+        buffer.push(&[0.5], 0.1, false, &frame)?;
+    }
+    let mut config = AgentConfig::simoun_dmc(3, size);
+    // Every update runs the actor too, so one update is the full Eq. 2 step.
+    config.actor_update_every = 1;
+    let mut agent = Agent::new(config, 0, 1, device, 0)?;
+    let mut times = Vec::new();
+    for i in 0..=repeats {
+        let sampled = buffer.sample(batch, &mut rng)?;
+        let t = Instant::now();
+        let tensors = pixel_tensors(&mut agent, &sampled, size, size);
+        agent.update(&tensors, 10_000 + i as u64);
+        if i > 0 {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(median(times))
+}
+
+/// The PyTorch reference's median times (ms) for each part, or why it could not run.
+fn pytorch(args: &UpdateBenchArgs) -> Result<serde_json::Value, String> {
+    let script = args.root.join("bench/python/simoun_update.py");
+    let batches: Vec<String> = args.batches.iter().map(|b| b.to_string()).collect();
+    let out = Command::new(&args.python)
+        .arg(&script)
+        .args(["--size", &args.size.to_string()])
+        .args(["--repeats", &args.repeats.to_string()])
+        .args(["--encoder-batch", &args.encoder_batch.to_string()])
+        .arg("--batches")
+        .args(&batches)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", args.python.display()))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        if err.contains("No module named 'torch'") {
+            return Err(
+                "torch is not installed: .venv/bin/pip install -r requirements/bench.txt".into(),
+            );
+        }
+        return Err(format!("{} failed:\n{err}", script.display()));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or_default();
+    serde_json::from_str(line).map_err(|e| format!("unreadable reference output `{line}`: {e}"))
+}
+
+/// Runs every measurement and prints the table with ratios to PyTorch.
+pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after 1 warm-up",
+        args.repeats,
+        s = args.size
+    );
+    let reference = if args.skip_reference {
+        Err("skipped (--skip-reference true)".to_string())
+    } else {
+        pytorch(args)
+    };
+    let torch_ms = |key: &str| {
+        reference
+            .as_ref()
+            .ok()
+            .and_then(|v| v.get(key))
+            .and_then(|v| v.as_f64())
+    };
+    let mut parts: Vec<(String, String)> = vec![(
+        format!("encoder step b{}", args.encoder_batch),
+        "encoder".to_string(),
+    )];
+    for b in &args.batches {
+        parts.push((format!("full update b{b}"), format!("update_b{b}")));
+    }
+    println!(
+        "  {:<22} {:<28} {:>10} {:>10}",
+        "part", "backend", "ms", "/ PyTorch"
+    );
+    for (label, key) in &parts {
+        let torch = torch_ms(key);
+        let mut all = variants(args.slow_references);
+        if args.only_default {
+            all.truncate(1);
+        }
+        for variant in all {
+            set_conv_implementation(variant.conv);
+            let device = variant.device();
+            let ms = if key == "encoder" {
+                time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
+            } else {
+                let batch = key
+                    .trim_start_matches("update_b")
+                    .parse()
+                    .context("batch")?;
+                time_full_update(&device, batch, args.size, args.repeats)?
+            };
+            let ratio = torch.map_or("-".to_string(), |t| format!("{:.2}", ms / t));
+            println!("  {label:<22} {:<28} {ms:>10.1} {ratio:>10}", variant.name);
+        }
+        set_conv_implementation(ConvImplementation::Auto);
+        match torch {
+            Some(t) => println!(
+                "  {label:<22} {:<28} {t:>10.1} {:>10}",
+                "PyTorch (reference)", "1.00"
+            ),
+            None => println!("  {label:<22} {:<28} {:>10}", "PyTorch (reference)", "-"),
+        }
+    }
+    if let Err(why) = reference {
+        println!("  PyTorch reference not measured: {why}");
+    } else if let Some(v) = reference.as_ref().ok().and_then(|v| v.get("torch")) {
+        println!(
+            "  PyTorch {v}, {} threads",
+            torch_ms("threads").unwrap_or(0.0)
+        );
+    }
+    Ok(())
+}
