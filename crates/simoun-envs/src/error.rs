@@ -84,4 +84,34 @@ pub enum EnvError {
         /// What was expected.
         reason: String,
     },
+    /// A Python exception inside the gymnasium bridge, with its traceback.
+    #[error("Python error in {task} while {during}:\n{error}{}", if hint.is_empty() { String::new() } else { format!("\nhint: {hint}") })]
+    Python {
+        /// The task.
+        task: String,
+        /// What the bridge was doing.
+        during: String,
+        /// The traceback text and the exception.
+        error: String,
+        /// What to do about it, where known.
+        hint: String,
+    },
+    /// A frame had the wrong type, shape or layout, or a config field was malformed.
+    #[error("{task}: {reason}")]
+    Gym {
+        /// The task.
+        task: String,
+        /// What was wrong and what was expected.
+        reason: String,
+    },
+    /// Every pixel of a frame had the same value: the renderer is not drawing.
+    #[error(
+        "{task} returned a frame whose every byte is {value}: the renderer draws nothing. With pygame-based envs (highway-env) leave SDL_VIDEODRIVER unset or set it to `offscreen`, not `dummy`"
+    )]
+    BlankFrame {
+        /// The task.
+        task: String,
+        /// The one value.
+        value: u8,
+    },
 }

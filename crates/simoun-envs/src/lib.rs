@@ -2,8 +2,10 @@
 //!
 //! One [`Env`] trait, gymnasium-like (`reset(seed)`, `step(action)` with terminated and
 //! truncated kept apart), implemented by the DeepMind Control Suite tasks on mujoco-rs
-//! ([`dmc`], feature `dmc`) and composable with the [`wrappers`] (action repeat, frame
-//! stacking). The agent, replay and trainer see only the trait.
+//! ([`dmc`], feature `dmc`) and by gymnasium environments through pyo3 ([`gym`], feature
+//! `gym`, with highway-env's `driving` task), and composable with the [`wrappers`] (action
+//! repeat, frame stacking, variable weather). The agent, replay and trainer see only the
+//! trait.
 
 mod env;
 mod error;
@@ -11,6 +13,9 @@ pub mod wrappers;
 
 #[cfg(feature = "dmc")]
 pub mod dmc;
+
+#[cfg(feature = "gym")]
+pub mod gym;
 
 pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step};
 pub use error::EnvError;

@@ -3,6 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 use simoun_envs::dmc::{RenderQuality, task_info};
+use simoun_envs::gym::DrivingConfig;
+use simoun_envs::gym::driving::DRIVING;
+use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
 use std::path::Path;
 
@@ -26,12 +29,21 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Pixels or state.
     pub observation: ObservationMode,
-    /// Square render size before the center crop.
+    /// Square render size before the center crop (DMControl).
     pub render_size: usize,
-    /// Square frame size after the crop.
+    /// Square frame size after the crop (DMControl).
     pub frame_size: usize,
-    /// Render quality (`dmc` as published, or `fast`).
+    /// Render quality (`dmc` as published, or `fast`; DMControl).
     pub render_quality: RenderQuality,
+    /// The driving task's settings (used when `task = "driving"`).
+    #[serde(default)]
+    pub driving: DrivingConfig,
+    /// Draw changing weather on the frames (Table A3's harder setting).
+    #[serde(default)]
+    pub variable_weather: bool,
+    /// The weather's effects and seed (used when `variable_weather = true`).
+    #[serde(default)]
+    pub weather: WeatherConfig,
     /// Inner steps per agent step.
     pub action_repeat: usize,
     /// Environment steps (action repeat counted) to train for.
@@ -97,6 +109,9 @@ impl TrainConfig {
             render_size: 100,
             frame_size: 84,
             render_quality: RenderQuality::Dmc,
+            driving: DrivingConfig::default(),
+            variable_weather: false,
+            weather: WeatherConfig::default(),
             action_repeat: info.default_action_repeat,
             total_env_steps: 500_000,
             init_env_steps: 1000,
@@ -108,6 +123,56 @@ impl TrainConfig {
             backend: "flex".into(),
             agent: AgentConfig::simoun_dmc(3, 84),
         })
+    }
+
+    /// The paper's driving setup (Table A2's CARLA column) on highway-env: 84x252 frames,
+    /// stride 2 on every conv, no tanh after the LayerNorm, action repeat 4, 100 random
+    /// steps, replay 100,000, log-alpha lr 1e-3.
+    pub fn driving() -> Self {
+        let mut agent = AgentConfig::simoun_dmc(3, 84);
+        agent.alpha_lr = 1e-3;
+        let driving = DrivingConfig::default();
+        if let Some(e) = &mut agent.encoder {
+            e.height = driving.height;
+            e.width = driving.width;
+            e.later_stride = 2;
+            e.tanh = false;
+        }
+        Self {
+            task: DRIVING.into(),
+            seed: 1,
+            observation: ObservationMode::Pixels,
+            render_size: 84,
+            frame_size: 84,
+            render_quality: RenderQuality::Dmc,
+            driving,
+            variable_weather: false,
+            weather: WeatherConfig::default(),
+            action_repeat: 4,
+            total_env_steps: 100_000,
+            init_env_steps: 100,
+            replay_capacity: 100_000,
+            batch_size: 128,
+            eval_every: 20_000,
+            eval_episodes: 20,
+            checkpoint_every: 20_000,
+            backend: "flex".into(),
+            agent,
+        }
+    }
+
+    /// The defaults for `task`: [`Self::driving`] or [`Self::dmc`].
+    pub fn for_task(task: &str) -> Result<Self, ConfigError> {
+        if task == DRIVING {
+            Ok(Self::driving())
+        } else {
+            Self::dmc(task)
+        }
+    }
+
+    /// Whether this is the driving task.
+    pub fn is_driving(&self) -> bool {
+        self.task == DRIVING
     }
 
     /// Plain SAC on `task`'s state vectors, with the same SAC settings.
@@ -183,10 +248,12 @@ impl TrainConfig {
                 reason: reason.into(),
             })
         };
-        task_info(&self.task).map_err(|e| ConfigError::Invalid {
-            key: "task".into(),
-            reason: e.to_string(),
-        })?;
+        if !self.is_driving() {
+            task_info(&self.task).map_err(|e| ConfigError::Invalid {
+                key: "task".into(),
+                reason: format!("{e}, {DRIVING}"),
+            })?;
+        }
         if self.batch_size == 0 {
             return bad("batch_size", "must be at least 1");
         }
@@ -202,10 +269,29 @@ impl TrainConfig {
         if !["flex", "ndarray"].contains(&self.backend.as_str()) {
             return bad("backend", "expected `flex` or `ndarray`");
         }
+        let (height, width) = if self.is_driving() {
+            if self.observation == ObservationMode::State {
+                return bad("observation", "the driving task observes pixels only");
+            }
+            (self.driving.height, self.driving.width)
+        } else {
+            (self.frame_size, self.frame_size)
+        };
+        if self.variable_weather && self.observation == ObservationMode::State {
+            return bad(
+                "variable_weather",
+                "weather is drawn on pixels; state runs have none",
+            );
+        }
         if self.observation == ObservationMode::Pixels {
             match &self.agent.encoder {
-                Some(e) if e.height == self.frame_size && e.width == self.frame_size => {}
-                Some(_) => return bad("agent.encoder.height/width", "must equal frame_size"),
+                Some(e) if e.height == height && e.width == width => {}
+                Some(_) => {
+                    return bad(
+                        "agent.encoder.height/width",
+                        &format!("must equal the frames ({height}x{width})"),
+                    );
+                }
                 None => return bad("agent.encoder", "pixel observations need an encoder"),
             }
         }

@@ -8,7 +8,8 @@ use anyhow::{Context, Result, bail};
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
-use simoun_envs::wrappers::{ActionRepeat, FrameStack};
+use simoun_envs::gym::DrivingEnv;
+use simoun_envs::wrappers::{ActionRepeat, FrameStack, Weather};
 use simoun_envs::{Env, Observation};
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors, UpdateStats};
@@ -39,14 +40,24 @@ pub fn device(backend: &str) -> Result<Device> {
 /// The environment a config describes: the task, action repeat and, for pixels, a stack
 /// of `k` frames.
 pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
-    let mut dmc = DmcConfig::pixels(&config.task);
-    dmc.render_size = config.render_size;
-    dmc.frame_size = config.frame_size;
-    dmc.quality = config.render_quality;
-    if config.observation == ObservationMode::State {
-        dmc.observation = DmcObservation::State;
-    }
-    let env = ActionRepeat::new(DmcEnv::new(&dmc)?, config.action_repeat)?;
+    let base: Box<dyn Env> = if config.is_driving() {
+        Box::new(DrivingEnv::new(config.driving.clone())?)
+    } else {
+        let mut dmc = DmcConfig::pixels(&config.task);
+        dmc.render_size = config.render_size;
+        dmc.frame_size = config.frame_size;
+        dmc.quality = config.render_quality;
+        if config.observation == ObservationMode::State {
+            dmc.observation = DmcObservation::State;
+        }
+        Box::new(DmcEnv::new(&dmc)?)
+    };
+    let base: Box<dyn Env> = if config.variable_weather {
+        Box::new(Weather::new(base, config.weather.clone())?)
+    } else {
+        base
+    };
+    let env = ActionRepeat::new(base, config.action_repeat)?;
     Ok(match (&config.observation, &config.agent.encoder) {
         (ObservationMode::Pixels, Some(e)) => Box::new(FrameStack::new(env, e.frames)?),
         _ => Box::new(env),

@@ -2,6 +2,8 @@
 
 mod action_repeat;
 mod frame_stack;
+mod weather;
 
 pub use action_repeat::ActionRepeat;
 pub use frame_stack::FrameStack;
+pub use weather::{Weather, WeatherConfig};

@@ -1,10 +1,13 @@
-//! Pixel environment steps per second: ours against dm_control's, same task, action repeat,
-//! render size, crop and render quality, in one run.
+//! Pixel environment steps per second: ours against the same environment stepped from
+//! plain Python (dm_control for the DMControl tasks, highway-env for `driving`), same
+//! action repeat, frames and work per step, in one run.
 
 use super::median;
 use anyhow::{Context, Result, bail};
 use simoun_envs::Env;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, task_info};
+use simoun_envs::gym::driving::DRIVING;
+use simoun_envs::gym::{DrivingConfig, DrivingEnv};
 use simoun_envs::wrappers::ActionRepeat;
 use std::path::PathBuf;
 use std::process::Command;
@@ -29,6 +32,9 @@ pub struct EnvBenchArgs {
 
 /// Runs both sides and prints steps/s and the ratio ours / dm_control.
 pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
+    if args.task == DRIVING {
+        return bench_driving(args);
+    }
     let info = task_info(&args.task)?;
     let repeat = args.action_repeat.unwrap_or(info.default_action_repeat);
     let config = DmcConfig::pixels(&args.task);
@@ -53,13 +59,53 @@ pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The driving task: ours (Rust driving highway-env through the bridge, Eq. 1 in Rust)
+/// against the same env, config and per-step work in plain Python.
+fn bench_driving(args: &EnvBenchArgs) -> Result<()> {
+    let config = DrivingConfig::default();
+    let repeat = args.action_repeat.unwrap_or(4);
+    let env = ActionRepeat::new(DrivingEnv::new(config.clone())?, repeat)?;
+    let ours = steps_per_s(env, args.steps, args.repeats)?;
+    let script = args.root.join("bench/python/driving_env_steps.py");
+    let kwargs = config.gym_config().kwargs.to_string();
+    let theirs = python_steps_per_s(
+        args,
+        &script,
+        &[
+            kwargs,
+            repeat.to_string(),
+            args.steps.to_string(),
+            args.repeats.to_string(),
+            config.dt().to_string(),
+        ],
+    )?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "bench env: driving ({}, {} vehicles) | action repeat {repeat} | {}x{} RGB | {cores} cores | median of {}",
+        config.env_id, config.vehicles, config.height, config.width, args.repeats
+    );
+    println!("  {:<22} {:>12}", "", "agent steps/s");
+    println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
+    println!("  {:<22} {:>12.1}", "highway-env (Python)", theirs);
+    println!("  {:<22} {:>12.2}x", "ratio simoun/Python", ours / theirs);
+    Ok(())
+}
+
 fn ours_steps_per_s(
     config: &DmcConfig,
     repeat: usize,
     steps: usize,
     repeats: usize,
 ) -> Result<f64> {
-    let mut env = ActionRepeat::new(DmcEnv::new(config)?, repeat)?;
+    steps_per_s(
+        ActionRepeat::new(DmcEnv::new(config)?, repeat)?,
+        steps,
+        repeats,
+    )
+}
+
+/// Agent steps per second of `env` under uniformly random actions.
+fn steps_per_s(mut env: impl Env, steps: usize, repeats: usize) -> Result<f64> {
     let dim = env.spec().action.dim;
     let mut rng_state = 0x2545_f491_4f6c_dd1du64;
     let mut action = vec![0.0f32; dim];
@@ -86,16 +132,29 @@ fn ours_steps_per_s(
 
 fn dm_control_steps_per_s(args: &EnvBenchArgs, config: &DmcConfig, repeat: usize) -> Result<f64> {
     let script = args.root.join("bench/python/dmc_env_steps.py");
-    let out = Command::new(&args.python)
-        .arg(&script)
-        .args([
+    python_steps_per_s(
+        args,
+        &script,
+        &[
             args.task.clone(),
             repeat.to_string(),
             config.render_size.to_string(),
             config.frame_size.to_string(),
             args.steps.to_string(),
             args.repeats.to_string(),
-        ])
+        ],
+    )
+}
+
+/// Runs a reference script and reads its `{"steps_per_s": [...]}` line.
+fn python_steps_per_s(
+    args: &EnvBenchArgs,
+    script: &std::path::Path,
+    argv: &[String],
+) -> Result<f64> {
+    let out = Command::new(&args.python)
+        .arg(script)
+        .args(argv)
         .env("MUJOCO_GL", "egl")
         .output()
         .with_context(|| format!("running {}", args.python.display()))?;
@@ -114,8 +173,8 @@ fn dm_control_steps_per_s(args: &EnvBenchArgs, config: &DmcConfig, repeat: usize
     let line = stdout
         .lines()
         .last()
-        .context("dm_control benchmark printed nothing")?;
+        .context("the reference benchmark printed nothing")?;
     let reply: Reply =
-        serde_json::from_str(line).context("parsing the dm_control benchmark's output")?;
+        serde_json::from_str(line).context("parsing the reference benchmark's output")?;
     Ok(median(reply.steps_per_s))
 }

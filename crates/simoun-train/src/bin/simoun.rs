@@ -59,7 +59,7 @@ fn train(args: &[String]) -> Result<()> {
         let task = opts.get("task").unwrap_or("cartpole-swingup");
         let mut config = match (opts.get("config"), opts.get("observation")) {
             (Some(file), _) => TrainConfig::from_file(&PathBuf::from(file))?,
-            (None, None | Some("pixels")) => TrainConfig::dmc(task)?,
+            (None, None | Some("pixels")) => TrainConfig::for_task(task)?,
             (None, Some("state")) => TrainConfig::dmc_state(task)?,
             (None, Some(other)) => bail!("--observation expects pixels or state, got `{other}`"),
         };

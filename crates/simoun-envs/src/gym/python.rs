@@ -1,0 +1,81 @@
+//! The embedded interpreter: the project's venv made importable, headless rendering, NumPy
+//! imported before rust-numpy touches it, and Python exceptions turned into [`EnvError`]s.
+
+use crate::EnvError;
+use pyo3::exceptions::PyModuleNotFoundError;
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyModule, PyTracebackMethods};
+use std::ffi::CString;
+use std::path::PathBuf;
+
+/// Environment variable naming a venv whose site-packages the bridge adds.
+pub const VENV_VAR: &str = "SIMOUN_PYTHON_VENV";
+
+static BRIDGE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
+
+/// The venv directories to add: `$SIMOUN_PYTHON_VENV`, else the project's `.venv`.
+fn site_dirs() -> Vec<String> {
+    let venv = std::env::var_os(VENV_VAR)
+        .map(PathBuf::from)
+        .or_else(|| option_env!("SIMOUN_ROOT").map(|root| PathBuf::from(root).join(".venv")));
+    let Some(lib) = venv.map(|v| v.join("lib")) else {
+        return Vec::new();
+    };
+    let Ok(entries) = std::fs::read_dir(lib) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .map(|e| e.path().join("site-packages"))
+        .filter(|p| p.is_dir())
+        .map(|p| p.display().to_string())
+        .collect()
+}
+
+/// The bridge module (`bridge.py`), set up once per process.
+pub fn bridge(py: Python<'_>) -> Result<&Bound<'_, PyModule>, EnvError> {
+    BRIDGE
+        .get_or_try_init(py, || {
+            let code = CString::new(include_str!("bridge.py")).expect("no NUL in bridge.py");
+            let module =
+                PyModule::from_code(py, &code, c"simoun_gym_bridge.py", c"simoun_gym_bridge")?;
+            module.call_method1("setup", (site_dirs(),))?;
+            Ok::<_, PyErr>(module.unbind())
+        })
+        .map(|m| m.bind(py))
+        .map_err(|e| python_error(py, e, "gym", "starting the Python bridge"))
+}
+
+/// A Python exception as an [`EnvError`], with its traceback text and a hint where one is
+/// known (a missing package, an unregistered environment id).
+pub fn python_error(py: Python<'_>, err: PyErr, task: &str, during: &str) -> EnvError {
+    let kind = err
+        .get_type(py)
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "Exception".into());
+    let message = err.value(py).to_string();
+    let traceback = err
+        .traceback(py)
+        .and_then(|tb| tb.format().ok())
+        .unwrap_or_default();
+    let hint = if err.is_instance_of::<PyModuleNotFoundError>(py) {
+        format!(
+            "a Python package is missing: run `cargo xtask setup` (it installs requirements/base.txt into .venv), or point {VENV_VAR} at a venv that has it"
+        )
+    } else if kind.contains("NameNotFound")
+        || kind.contains("NamespaceNotFound")
+        || kind.contains("VersionNotFound")
+    {
+        "the environment id is not registered: check the id and that its package is listed in `imports`".into()
+    } else {
+        String::new()
+    };
+    EnvError::Python {
+        task: task.into(),
+        during: during.into(),
+        error: format!("{traceback}{kind}: {message}"),
+        hint,
+    }
+}
