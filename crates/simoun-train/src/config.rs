@@ -60,7 +60,7 @@ pub struct TrainConfig {
     pub eval_episodes: usize,
     /// Checkpoint every this many environment steps (and at the end).
     pub checkpoint_every: u64,
-    /// Compute backend: `flex` (default) or `ndarray`.
+    /// Compute backend: `flex` (default), `ndarray`, or `wgpu` / `cuda` when built with them.
     pub backend: String,
     /// The agent.
     pub agent: AgentConfig,
@@ -266,8 +266,15 @@ impl TrainConfig {
         if self.eval_every == 0 || self.checkpoint_every == 0 {
             return bad("eval_every/checkpoint_every", "must be at least 1");
         }
-        if !["flex", "ndarray"].contains(&self.backend.as_str()) {
-            return bad("backend", "expected `flex` or `ndarray`");
+        let backends = crate::trainer::available_backends();
+        if !backends.contains(&self.backend.as_str()) {
+            return bad(
+                "backend",
+                &format!(
+                    "expected one of this build's backends: {}",
+                    backends.join(", ")
+                ),
+            );
         }
         let (height, width) = if self.is_driving() {
             if self.observation == ObservationMode::State {

@@ -32,9 +32,28 @@ pub fn device(backend: &str) -> Result<Device> {
         // Deprecated upstream in favour of flex, kept because users depend on it working.
         #[allow(deprecated)]
         "ndarray" => Device::ndarray(),
-        other => bail!("unknown backend `{other}` (this build has: flex, ndarray)"),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => Device::wgpu(burn::tensor::DeviceKind::DefaultDevice),
+        #[cfg(feature = "cuda")]
+        "cuda" => Device::cuda(0),
+        other => bail!(
+            "unknown backend `{other}` (this build has: {}; GPU backends need `--features wgpu` or `--features cuda`, see docs/performance.md)",
+            available_backends().join(", ")
+        ),
     }
     .autodiff())
+}
+
+/// The backends this build can run, the default (fastest CPU one, no download) first.
+pub fn available_backends() -> Vec<&'static str> {
+    let mut v = vec!["flex", "ndarray"];
+    if cfg!(feature = "wgpu") {
+        v.push("wgpu");
+    }
+    if cfg!(feature = "cuda") {
+        v.push("cuda");
+    }
+    v
 }
 
 /// The environment a config describes: the task, action repeat and, for pixels, a stack

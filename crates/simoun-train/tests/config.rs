@@ -101,3 +101,55 @@ fn config_files_with_errors_name_the_file_and_key() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn the_driving_preset_follows_table_a2s_carla_column() {
+    let c = TrainConfig::for_task("driving").unwrap();
+    c.validate().unwrap();
+    assert!(c.is_driving());
+    assert_eq!(
+        (c.action_repeat, c.init_env_steps, c.replay_capacity),
+        (4, 100, 100_000)
+    );
+    assert_eq!((c.total_env_steps, c.batch_size), (100_000, 128));
+    assert_eq!(c.agent.alpha_lr, 1e-3);
+    let e = c.agent.encoder.as_ref().unwrap();
+    assert_eq!(
+        (e.height, e.width, e.later_stride, e.tanh),
+        (84, 252, 2, false)
+    );
+    assert_eq!((c.driving.vehicles, c.driving.episode_steps), (20, 1000));
+    // The frames and the encoder must agree, and the driving task has no state mode.
+    let bad = c
+        .clone()
+        .with_overrides(&["driving.width=200".into()])
+        .unwrap();
+    let err = bad.validate().unwrap_err().to_string();
+    assert!(err.contains("84x200"), "{err}");
+    let mut state = c.clone();
+    state.observation = ObservationMode::State;
+    assert!(
+        state
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("pixels only")
+    );
+    // The new sections round-trip through the written config.
+    let weathered = c
+        .with_overrides(&["variable_weather=true".into(), "weather.rain=false".into()])
+        .unwrap();
+    let back: TrainConfig = toml::from_str(&weathered.to_toml()).unwrap();
+    assert_eq!(back, weathered);
+    assert!(back.variable_weather && !back.weather.rain);
+}
+
+#[test]
+fn unknown_backends_name_the_ones_built() {
+    let c = TrainConfig::dmc("cartpole-swingup")
+        .unwrap()
+        .with_overrides(&["backend=tpu".into()])
+        .unwrap();
+    let err = c.validate().unwrap_err().to_string();
+    assert!(err.contains("flex") && err.contains("ndarray"), "{err}");
+}

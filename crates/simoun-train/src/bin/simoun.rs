@@ -11,7 +11,7 @@ const USAGE: &str = "usage: simoun <command> [options]
 
 commands:
   train [--task NAME] [--observation pixels|state] [--seed N] [--config FILE]
-        [--run-dir DIR] [--set key=value]... [--stop-at ENV_STEP]
+        [--run-dir DIR] [--set key=value]... [--stop-at ENV_STEP] [--backend NAME]
       train Simoun (pixels, the default) or plain SAC (state) with the paper's settings
       (docs/commands.md lists every config key); default task cartpole-swingup
   train --resume RUN_DIR [--stop-at ENV_STEP]
@@ -55,6 +55,7 @@ fn train(args: &[String]) -> Result<()> {
             "run-dir",
             "set",
             "stop-at",
+            "backend",
         ])?;
         let task = opts.get("task").unwrap_or("cartpole-swingup");
         let mut config = match (opts.get("config"), opts.get("observation")) {
@@ -68,6 +69,9 @@ fn train(args: &[String]) -> Result<()> {
         }
         if let Some(seed) = opts.number("seed")? {
             config.seed = seed;
+        }
+        if let Some(backend) = opts.get("backend") {
+            config.backend = backend.to_string();
         }
         let config = config.with_overrides(&opts.all("set"))?;
         config.validate()?;
