@@ -145,8 +145,10 @@ fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) 
         buffer.push(&[0.5], 0.1, false, &frame)?;
     }
     let mut config = AgentConfig::simoun_dmc(3, size);
-    // Every update runs the actor too, so one update is the full Eq. 2 step.
+    // Every update runs the actor and the momentum targets too, so one update is the full
+    // Eq. 2 step (the PyTorch reference does the same).
     config.actor_update_every = 1;
+    config.target_update_every = 1;
     let mut agent = Agent::new(config, 0, 1, device, 0)?;
     let mut times = Vec::new();
     for i in 0..=repeats {
