@@ -60,6 +60,29 @@ impl ConvGeometry {
     fn is_pointwise(&self) -> bool {
         self.kernel == 1 && self.stride == 1
     }
+
+    /// A per-thread buffer for one image's columns (empty when the image is its own).
+    fn column_buffer(&self) -> Vec<f32> {
+        vec![
+            0.0f32;
+            if self.is_pointwise() {
+                0
+            } else {
+                self.patch() * self.positions()
+            }
+        ]
+    }
+}
+
+/// One image's column matrix: the image itself for a pointwise conv, else `buffer`
+/// filled by [`im2col`].
+fn columns<'a>(g: &ConvGeometry, image: &'a [f32], buffer: &'a mut [f32]) -> &'a [f32] {
+    if g.is_pointwise() {
+        image
+    } else {
+        im2col(g, image, buffer);
+        buffer
+    }
 }
 
 /// Fills `cols` (`[patch, positions]`) with the patches of one image.
@@ -169,17 +192,12 @@ pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))
         .for_each_init(
-            || vec![0.0f32; if g.is_pointwise() { 0 } else { patch * n }],
-            |cols, (out, image)| {
+            || g.column_buffer(),
+            |buffer, (out, image)| {
                 for (o, row) in out.chunks_mut(n).enumerate() {
                     row.fill(bias[o]);
                 }
-                let cols: &[f32] = if g.is_pointwise() {
-                    image
-                } else {
-                    im2col(g, image, cols);
-                    cols
-                };
+                let cols = columns(g, image, buffer);
                 matmul(
                     (g.c_out, n, patch),
                     out,
@@ -201,7 +219,7 @@ pub fn input_grad(g: &ConvGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     dx.par_chunks_mut(g.image_in())
         .zip(dy.par_chunks(g.image_out()))
         .for_each_init(
-            || vec![0.0f32; if g.is_pointwise() { 0 } else { patch * n }],
+            || g.column_buffer(),
             |cols, (image, grad)| {
                 // W^T [patch, c_out] x dY [c_out, n]
                 if g.is_pointwise() {
@@ -238,19 +256,14 @@ pub fn weight_and_bias_grad(g: &ConvGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32
         (
             vec![0.0f32; g.c_out * patch],
             vec![0.0f32; g.c_out],
-            vec![0.0f32; if g.is_pointwise() { 0 } else { patch * n }],
+            g.column_buffer(),
         )
     };
     let (dw, db, _) = x
         .par_chunks(g.image_in())
         .zip(dy.par_chunks(g.image_out()))
         .fold(zero, |(mut dw, mut db, mut cols), (image, grad)| {
-            let cols_ref: &[f32] = if g.is_pointwise() {
-                image
-            } else {
-                im2col(g, image, &mut cols);
-                &cols
-            };
+            let cols_ref = columns(g, image, &mut cols);
             // dY [c_out, n] x cols^T [n, patch]
             matmul(
                 (g.c_out, patch, n),
