@@ -202,8 +202,9 @@ class SimounAgent:
                 tp.lerp_(p, 0.05)
 
 
-def timed(fn, repeats):
-    fn()
+def timed(fn, repeats, warm_up=2):
+    for _ in range(warm_up):
+        fn()
     times = []
     for _ in range(repeats):
         t = time.perf_counter()

@@ -4,7 +4,6 @@ use crate::conv::ValidConv2d;
 use crate::init;
 use burn::config::Config;
 use burn::module::Module;
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
 /// Builds a [`ConvTrunk`].
@@ -55,6 +54,6 @@ pub struct ConvTrunk {
 impl ConvTrunk {
     /// The feature map of an image batch.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.convs.iter().fold(x, |x, conv| relu(conv.forward(x)))
+        self.convs.iter().fold(x, |x, conv| conv.forward_relu(x))
     }
 }

@@ -3,10 +3,11 @@
 
 #![allow(deprecated)]
 
+use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
-use simoun_nn::conv::{conv2d_valid, host_conv_serves};
+use simoun_nn::conv::{conv2d_valid, conv2d_valid_relu, host_conv_serves};
 
 fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().unwrap()
@@ -36,7 +37,7 @@ fn cpu_devices() -> Vec<Device> {
     vec![Device::flex(), Device::ndarray()]
 }
 
-fn check_gradients(device: Device, x_needs_grad: bool) {
+fn check_gradients(device: Device, x_needs_grad: bool, rectify: bool) {
     let device = device.autodiff();
     device.seed(7);
     assert!(host_conv_serves(&device));
@@ -56,11 +57,14 @@ fn check_gradients(device: Device, x_needs_grad: bool) {
             };
             let weight = weight.clone().require_grad();
             let bias = bias.clone().require_grad();
-            let y = if ours {
-                conv2d_valid(x.clone(), weight.clone(), bias.clone(), s)
-            } else {
-                let options = ConvOptions::new([s, s], [0, 0], [1, 1], 1);
-                conv2d(x.clone(), weight.clone(), Some(bias.clone()), options)
+            let y = match (ours, rectify) {
+                (true, false) => conv2d_valid(x.clone(), weight.clone(), bias.clone(), s),
+                (true, true) => conv2d_valid_relu(x.clone(), weight.clone(), bias.clone(), s),
+                (false, _) => {
+                    let options = ConvOptions::new([s, s], [0, 0], [1, 1], 1);
+                    let y = conv2d(x.clone(), weight.clone(), Some(bias.clone()), options);
+                    if rectify { relu(y) } else { y }
+                }
             };
             let grads = (y.clone() * r.clone()).sum().backward();
             let dx = x.grad(&grads).map(to_vec);
@@ -74,9 +78,13 @@ fn check_gradients(device: Device, x_needs_grad: bool) {
         let (y, dx, dw, db) = run(true);
         let (y_ref, dx_ref, dw_ref, db_ref) = run(false);
         let case = format!(
-            "{:?} {b}x{c}x{h}x{w} -> {o}, k{k} s{s}",
+            "{:?} {b}x{c}x{h}x{w} -> {o}, k{k} s{s}, relu {rectify}",
             device.clone().inner()
         );
+        if rectify {
+            // Both signs occur, so the mask matters.
+            assert!(y_ref.contains(&0.0) && y_ref.iter().any(|v| *v > 0.0));
+        }
         assert_close(&format!("{case} y"), &y, &y_ref);
         assert_close(&format!("{case} dW"), &dw, &dw_ref);
         assert_close(&format!("{case} db"), &db, &db_ref);
@@ -91,14 +99,21 @@ fn check_gradients(device: Device, x_needs_grad: bool) {
 #[test]
 fn gradients_equal_burns_conv2d() {
     for device in cpu_devices() {
-        check_gradients(device, true);
+        check_gradients(device, true, false);
+    }
+}
+
+#[test]
+fn fused_relu_gradients_equal_burns_conv2d_then_relu() {
+    for device in cpu_devices() {
+        check_gradients(device, true, true);
     }
 }
 
 #[test]
 fn weight_gradients_without_an_input_gradient() {
     for device in cpu_devices() {
-        check_gradients(device, false);
+        check_gradients(device, false, false);
     }
 }
 
@@ -117,8 +132,11 @@ fn forward_without_autodiff_equals_burns_conv2d() {
                 Some(bias.clone()),
                 options,
             ));
-            let got = to_vec(conv2d_valid(x, weight, bias, s));
+            let got = to_vec(conv2d_valid(x.clone(), weight.clone(), bias.clone(), s));
             assert_close("forward", &got, &want);
+            let rectified = to_vec(conv2d_valid_relu(x, weight, bias, s));
+            let want: Vec<f32> = want.iter().map(|v| v.max(0.0)).collect();
+            assert_close("forward relu", &rectified, &want);
         }
     }
 }

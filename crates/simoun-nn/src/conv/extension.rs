@@ -21,13 +21,14 @@ use burn::tensor::{DType, TensorData};
     Autodiff,
 )]
 pub trait HostConvOps: Backend {
-    /// `conv(x, weight) + bias` with the given stride: x `[B, C, H, W]`, weight
-    /// `[O, C, k, k]`, bias `[O]`.
+    /// `conv(x, weight) + bias` with the given stride, then `max(., 0)` when `relu`:
+    /// x `[B, C, H, W]`, weight `[O, C, k, k]`, bias `[O]`.
     fn host_conv2d(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        relu: bool,
     ) -> FloatTensor<Self>;
 }
 
@@ -50,7 +51,19 @@ impl HostRead for burn::backend::Flex {
 }
 
 #[cfg(feature = "ndarray")]
-impl HostRead for burn::backend::NdArray {}
+impl HostRead for burn::backend::NdArray {
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        // ndarray's own read copies element by element when the array is shared (the
+        // autodiff graph always holds another reference): most of its time in a profile.
+        if let burn::backend::ndarray::NdArrayTensor::F32(storage) = t {
+            let view = storage.view();
+            if let Some(values) = view.as_slice() {
+                return f(values);
+            }
+        }
+        f(&to_host::<Self>(t.clone()))
+    }
+}
 
 #[cfg(feature = "flex")]
 impl HostConvOps for burn::backend::Flex {
@@ -59,8 +72,9 @@ impl HostConvOps for burn::backend::Flex {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        relu: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, relu)
     }
 }
 
@@ -71,8 +85,9 @@ impl HostConvOps for burn::backend::NdArray {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        relu: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, relu)
     }
 }
 
@@ -82,11 +97,12 @@ fn forward_on_host<B: HostRead>(
     weight: &FloatTensor<B>,
     bias: &FloatTensor<B>,
     stride: usize,
+    relu: bool,
 ) -> FloatTensor<B> {
     let g = geometry(x, weight, stride);
     let y = B::with_host(x, |x| {
         B::with_host(weight, |w| {
-            B::with_host(bias, |b| host::forward(&g, x, w, b))
+            B::with_host(bias, |b| host::forward(&g, x, w, b, relu))
         })
     });
     from_host::<B, 4>(y, [g.batch, g.c_out, g.h_out(), g.w_out()], &x.device())
@@ -96,17 +112,39 @@ fn forward_on_host<B: HostRead>(
 #[derive(Debug)]
 struct HostConv2dBackward;
 
+/// What the backward pass keeps from the forward one.
+#[derive(Debug, Clone)]
+struct HostConv2dState<B: Backend> {
+    x: FloatTensor<B>,
+    weight: FloatTensor<B>,
+    stride: usize,
+    /// The rectified output when the ReLU was fused (its sign masks the gradient).
+    relu_output: Option<FloatTensor<B>>,
+}
+
 impl<B: HostRead> Backward<B, 3> for HostConv2dBackward {
-    /// The input, the weight and the stride.
-    type State = (FloatTensor<B>, FloatTensor<B>, usize);
+    type State = HostConv2dState<B>;
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let [node_x, node_weight, node_bias] = ops.parents;
         let dy = grads.consume::<B>(&ops.node);
-        let (x, weight, stride) = ops.state;
+        let HostConv2dState {
+            x,
+            weight,
+            stride,
+            relu_output,
+        } = ops.state;
         let device = dy.device();
         let g = geometry(&x, &weight, stride);
         let weight_shape = weight.shape().dims::<4>();
+        // The gradient before the ReLU, as a tensor so both gradients below read it alike.
+        let dy = match relu_output {
+            Some(y) => {
+                let masked = B::with_host(&y, |y| B::with_host(&dy, |dy| host::relu_grad(y, dy)));
+                from_host::<B, 4>(masked, y.shape().dims::<4>(), &device)
+            }
+            None => dy,
+        };
         if let Some(node) = node_x {
             let dx = B::with_host(&weight, |w| {
                 B::with_host(&dy, |dy| host::input_grad(&g, w, dy))
@@ -134,6 +172,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        relu: bool,
     ) -> FloatTensor<Self> {
         let nodes = [x.node(), weight.node(), bias.node()];
         let (x, weight, bias) = (
@@ -141,13 +180,21 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
             weight.into_primitive(),
             bias.into_primitive(),
         );
-        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride);
+        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride, relu);
         match HostConv2dBackward
             .prepare::<C>(nodes)
             .compute_bound()
             .stateful()
         {
-            OpsKind::Tracked(prep) => prep.finish((x, weight, stride), y),
+            OpsKind::Tracked(prep) => {
+                let state = HostConv2dState {
+                    x,
+                    weight,
+                    stride,
+                    relu_output: relu.then(|| y.clone()),
+                };
+                prep.finish(state, y)
+            }
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
     }

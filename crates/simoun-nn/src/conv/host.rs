@@ -7,6 +7,7 @@
 
 use gemm::{Parallelism, gemm};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Shapes of one valid (unpadded) square-kernel convolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,6 +73,18 @@ impl ConvGeometry {
             }
         ]
     }
+}
+
+/// `len` zeros written by all threads (a large `vec![0.0; len]` is one serial memset
+/// when the allocator reuses memory, the main thread's biggest cost in a profile).
+fn zeros(len: usize) -> Vec<f32> {
+    let mut v = Vec::with_capacity(len);
+    v.spare_capacity_mut()
+        .par_chunks_mut(1 << 16)
+        .for_each(|chunk| chunk.fill(MaybeUninit::new(0.0)));
+    // SAFETY: the loop above initialised each of the first `len` elements.
+    unsafe { v.set_len(len) };
+    v
 }
 
 /// One image's column matrix: the image itself for a pointwise conv, else `buffer`
@@ -185,10 +198,11 @@ fn matmul(
     }
 }
 
-/// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`.
-pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
+/// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
+/// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
+pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
     let (patch, n) = (g.patch(), g.positions());
-    let mut y = vec![0.0f32; g.batch * g.image_out()];
+    let mut y = zeros(g.batch * g.image_out());
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))
         .for_each_init(
@@ -207,15 +221,30 @@ pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec
                     cols,
                     (n, 1),
                 );
+                if relu {
+                    // A select, not a branch: vectorised, and NaN stays NaN as in burn's relu.
+                    for v in out.iter_mut() {
+                        *v = if *v < 0.0 { 0.0 } else { *v };
+                    }
+                }
             },
         );
     y
 }
 
+/// The gradient through a ReLU from its output `y`: `dy` where `y > 0`, else 0.
+pub fn relu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
+    assert_eq!(y.len(), dy.len(), "relu_grad: output and gradient lengths");
+    y.par_iter()
+        .zip(dy.par_iter())
+        .map(|(y, g)| if *y <= 0.0 { 0.0 } else { *g })
+        .collect()
+}
+
 /// The gradient of the loss with respect to `x`, given the output gradient `dy`.
 pub fn input_grad(g: &ConvGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     let (patch, n) = (g.patch(), g.positions());
-    let mut dx = vec![0.0f32; g.batch * g.image_in()];
+    let mut dx = zeros(g.batch * g.image_in());
     dx.par_chunks_mut(g.image_in())
         .zip(dy.par_chunks(g.image_out()))
         .for_each_init(
@@ -348,11 +377,25 @@ mod tests {
             let x = values(g.batch * g.image_in(), 1);
             let w = values(g.c_out * g.patch(), 2);
             let b = values(g.c_out, 3);
-            let got = forward(&g, &x, &w, &b);
-            for (a, e) in got.iter().zip(naive(&g, &x, &w, &b)) {
+            let got = forward(&g, &x, &w, &b, false);
+            let rectified = forward(&g, &x, &w, &b, true);
+            let want = naive(&g, &x, &w, &b);
+            assert!(
+                want.iter().any(|v| *v < 0.0),
+                "{g:?}: the ReLU case needs negatives"
+            );
+            for ((a, r), e) in got.iter().zip(&rectified).zip(want) {
                 assert!((a - e).abs() < 1e-4, "{g:?}: {a} vs {e}");
+                assert!((r - e.max(0.0)).abs() < 1e-4, "{g:?} relu: {r} vs {e}");
             }
         }
+    }
+
+    #[test]
+    fn relu_grad_passes_the_gradient_where_the_output_is_positive() {
+        let y = [1.0, 0.0, -0.0, 2.5, 0.1];
+        let dy = [3.0, 4.0, 5.0, -6.0, 7.0];
+        assert_eq!(relu_grad(&y, &dy), vec![3.0, 0.0, 0.0, -6.0, 7.0]);
     }
 
     /// Gradients of `sum(y * r)` for a fixed `r` are linear functionals: check them against

@@ -1,6 +1,6 @@
 //! A convolution layer with learnable weight and bias and no padding.
 
-use super::conv2d_valid;
+use super::{conv2d_valid, conv2d_valid_relu};
 use burn::module::{Module, Param};
 use burn::tensor::Tensor;
 
@@ -29,6 +29,11 @@ impl ValidConv2d {
     /// The convolution of an image batch.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         conv2d_valid(x, self.weight.val(), self.bias.val(), self.stride)
+    }
+
+    /// The convolution followed by a ReLU, fused where the backend allows.
+    pub fn forward_relu(&self, x: Tensor<4>) -> Tensor<4> {
+        conv2d_valid_relu(x, self.weight.val(), self.bias.val(), self.stride)
     }
 
     /// The stride in both directions.

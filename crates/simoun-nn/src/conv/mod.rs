@@ -13,6 +13,7 @@ pub use extension::HostConvOps;
 pub use layer::ValidConv2d;
 
 use burn::backend::{Dispatch, DispatchDevice};
+use burn::tensor::activation;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
@@ -65,16 +66,39 @@ pub fn host_conv_serves(device: &Device) -> bool {
 /// `conv(x, weight) + bias` without padding: x `[B, C, H, W]`, weight `[O, C, k, k]`,
 /// bias `[O]`, output `[B, O, (H - k) / stride + 1, (W - k) / stride + 1]`.
 pub fn conv2d_valid(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
+    convolve(x, weight, bias, stride, false)
+}
+
+/// `relu(conv2d_valid(x, weight, bias, stride))`, fused into the convolution on the CPU
+/// backends (no separate activation pass over the output, forward or backward).
+pub fn conv2d_valid_relu(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Tensor<1>,
+    stride: usize,
+) -> Tensor<4> {
+    convolve(x, weight, bias, stride, true)
+}
+
+fn convolve(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Tensor<1>,
+    stride: usize,
+    relu: bool,
+) -> Tensor<4> {
     if conv_implementation() == ConvImplementation::Auto && host_conv_serves(&x.device()) {
         let y = <Dispatch as HostConvOps>::host_conv2d(
             x.into_dispatch(),
             weight.into_dispatch(),
             bias.into_dispatch(),
             stride,
+            relu,
         );
         Tensor::from_dispatch(y)
     } else {
         let options = ConvOptions::new([stride, stride], [0, 0], [1, 1], 1);
-        conv2d(x, weight, Some(bias), options)
+        let y = conv2d(x, weight, Some(bias), options);
+        if relu { activation::relu(y) } else { y }
     }
 }

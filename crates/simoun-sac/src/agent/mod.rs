@@ -71,6 +71,17 @@ struct Encoders {
     target: DualPathEncoder,
 }
 
+/// Which encoder a pass runs, and whether gradients flow back through it.
+#[derive(Debug, Clone, Copy)]
+enum Encoder {
+    /// The online encoder, recorded for backward.
+    Online,
+    /// The online encoder's values without a graph (the policy's next action).
+    OnlineUntracked,
+    /// The momentum encoder (never trained by gradients).
+    Target,
+}
+
 /// Encoder, critic, actor, temperature, auxiliary models and their optimizers.
 pub struct Agent {
     config: AgentConfig,
@@ -193,12 +204,14 @@ impl Agent {
         &self.device
     }
 
-    fn encode(&self, obs: Tensor<5>, appearance: Tensor<5>, target: bool) -> EncoderOutput {
+    fn encode(&self, obs: Tensor<5>, appearance: Tensor<5>, which: Encoder) -> EncoderOutput {
         match &self.encoders {
-            Some(e) => {
-                let enc = if target { &e.target } else { &e.online };
-                enc.forward(obs, appearance)
-            }
+            Some(e) => match which {
+                Encoder::Online => e.online.forward(obs, appearance),
+                // Not recorded for backward: the graph would hold every activation.
+                Encoder::OnlineUntracked => e.online.clone().no_grad().forward(obs, appearance),
+                Encoder::Target => e.target.forward(obs, appearance),
+            },
             None => {
                 let [b, _, _, _, s] = obs.dims();
                 let state = obs.reshape([b, s]);
@@ -324,9 +337,17 @@ impl Agent {
         // Latents: online on the augmented view, momentum encoder on the next observation
         // (shared by the critic target, L_tran and the curiosity), online on the next
         // observation for the policy's next action.
-        let online = self.encode(batch.obs.clone(), batch.obs_query.clone(), false);
-        let next_target = self.encode(batch.next_obs.clone(), batch.next_obs.clone(), true);
-        let next_online = self.encode(batch.next_obs.clone(), batch.next_obs.clone(), false);
+        let online = self.encode(batch.obs.clone(), batch.obs_query.clone(), Encoder::Online);
+        let next_target = self.encode(
+            batch.next_obs.clone(),
+            batch.next_obs.clone(),
+            Encoder::Target,
+        );
+        let next_online = self.encode(
+            batch.next_obs.clone(),
+            batch.next_obs.clone(),
+            Encoder::OnlineUntracked,
+        );
         let next_target = detach_output(next_target);
 
         // Intrinsic reward, added to the environment reward for the critic target.
@@ -384,7 +405,7 @@ impl Agent {
         }
         if let Some(c) = &self.contrastive {
             let keys = self
-                .encode(batch.obs.clone(), batch.obs_key.clone(), true)
+                .encode(batch.obs.clone(), batch.obs_key.clone(), Encoder::Target)
                 .appearance;
             let l = c.loss(online.appearance.clone(), keys);
             stats.contrastive_loss = Some(scalar(l.clone()));
@@ -471,7 +492,9 @@ impl Agent {
     /// An action for one observation (`[1, k, 3, H, W]` or `[1, 1, 1, 1, S]`): a sample
     /// from the policy, or its mean when `deterministic` (evaluation).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
-        let state = self.encode(obs.clone(), obs, false).state.detach();
+        let state = self
+            .encode(obs.clone(), obs, Encoder::OnlineUntracked)
+            .state;
         let pi = self.actor.sample(state);
         let a = if deterministic {
             pi.mean_action

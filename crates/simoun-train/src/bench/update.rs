@@ -18,6 +18,10 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
+/// Untimed repetitions first: the first two updates still grow the allocator's pools
+/// (page faults), so one warm-up is not enough for a steady figure.
+const WARM_UP: usize = 2;
+
 /// What `bench update` measures.
 #[derive(Debug, Clone)]
 pub struct UpdateBenchArgs {
@@ -27,12 +31,14 @@ pub struct UpdateBenchArgs {
     pub encoder_batch: usize,
     /// Frame height and width.
     pub size: usize,
-    /// Timed repetitions after one warm-up.
+    /// Timed repetitions after the warm-ups.
     pub repeats: usize,
     /// Also time burn's own conv on ndarray (about 20 s per encoder step at batch 128).
     pub slow_references: bool,
     /// Time only the default training variant (for profiling).
     pub only_default: bool,
+    /// Time only the variants on this backend (`flex` or `ndarray`).
+    pub backend: Option<String>,
     /// Do not run the PyTorch reference.
     pub skip_reference: bool,
     /// The venv's Python, for the PyTorch reference.
@@ -111,7 +117,7 @@ fn time_encoder_step(device: &Device, batch: usize, size: usize, repeats: usize)
         device,
     );
     let mut times = Vec::new();
-    for i in 0..=repeats {
+    for i in 0..WARM_UP + repeats {
         let t = Instant::now();
         let features = model.head.forward(model.trunk.forward(x.clone()));
         let mut grads = features.powi_scalar(2).mean().backward();
@@ -122,7 +128,7 @@ fn time_encoder_step(device: &Device, batch: usize, size: usize, repeats: usize)
             .head
             .forward(model.trunk.forward(x.clone().narrow(0, 0, 1)))
             .into_data();
-        if i > 0 {
+        if i >= WARM_UP {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
     }
@@ -151,12 +157,12 @@ fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) 
     config.target_update_every = 1;
     let mut agent = Agent::new(config, 0, 1, device, 0)?;
     let mut times = Vec::new();
-    for i in 0..=repeats {
+    for i in 0..WARM_UP + repeats {
         let sampled = buffer.sample(batch, &mut rng)?;
         let t = Instant::now();
         let tensors = pixel_tensors(&mut agent, &sampled, size, size);
         agent.update(&tensors, 10_000 + i as u64);
-        if i > 0 {
+        if i >= WARM_UP {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
     }
@@ -194,7 +200,7 @@ fn pytorch(args: &UpdateBenchArgs) -> Result<serde_json::Value, String> {
 pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
-        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after 1 warm-up",
+        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after {WARM_UP} warm-ups",
         args.repeats,
         s = args.size
     );
@@ -224,6 +230,9 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
     for (label, key) in &parts {
         let torch = torch_ms(key);
         let mut all = variants(args.slow_references);
+        if let Some(backend) = &args.backend {
+            all.retain(|v| v.backend == backend);
+        }
         if args.only_default {
             all.truncate(1);
         }

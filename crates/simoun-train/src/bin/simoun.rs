@@ -23,7 +23,7 @@ commands:
   bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
       replay bytes per transition, batch sampling time, and one update for scale
   bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--slow-references true]
-      [--only-default true] [--skip-reference true]
+      [--only-default true] [--backend flex|ndarray] [--skip-reference true]
       one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
 fn main() -> Result<()> {
@@ -139,6 +139,7 @@ fn bench(args: &[String]) -> Result<()> {
                 "repeats",
                 "slow-references",
                 "only-default",
+                "backend",
                 "skip-reference",
             ])?;
             let root = repo_root()?;
@@ -160,6 +161,13 @@ fn bench(args: &[String]) -> Result<()> {
                 repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
                 slow_references: opts.get("slow-references") == Some("true"),
                 only_default: opts.get("only-default") == Some("true"),
+                backend: match opts.get("backend") {
+                    Some(b @ ("flex" | "ndarray")) => Some(b.to_string()),
+                    Some(other) => {
+                        bail!("--backend: `{other}` is not a CPU backend (flex, ndarray)")
+                    }
+                    None => None,
+                },
                 skip_reference: opts.get("skip-reference") == Some("true"),
                 python: root.join(".venv/bin/python"),
                 root,
