@@ -1,5 +1,6 @@
 //! The FC head of each path: flatten, FC to 50, LayerNorm, and tanh (DMControl only).
 
+use crate::dense::dense;
 use crate::init;
 use burn::config::Config;
 use burn::module::Module;
@@ -42,7 +43,12 @@ pub struct FeatureHead {
 impl FeatureHead {
     /// The feature vector of a feature map.
     pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
-        let x = self.norm.forward(self.fc.forward(map.flatten::<2>(1, 3)));
+        let flat = map.flatten::<2>(1, 3);
+        let projected = match &self.fc.bias {
+            Some(bias) => dense(flat, self.fc.weight.val(), bias.val()),
+            None => flat.matmul(self.fc.weight.val()),
+        };
+        let x = self.norm.forward(projected);
         if self.tanh { x.tanh() } else { x }
     }
 }

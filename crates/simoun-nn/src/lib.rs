@@ -9,9 +9,12 @@
 pub mod actor;
 pub mod conv;
 pub mod critic;
+pub mod dense;
 pub mod dual_path;
 pub mod fusion;
 pub mod head;
+pub mod host_gemm;
+pub mod host_tensor;
 pub mod init;
 pub mod interaction;
 pub mod mlp;

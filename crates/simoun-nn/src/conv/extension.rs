@@ -6,13 +6,13 @@
 #![allow(deprecated)]
 
 use super::host::{self, ConvGeometry};
+use crate::host_tensor::{HostRead, from_host};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Backend, TensorMetadata, backend_extension, try_read_sync};
-use burn::tensor::{DType, TensorData};
+use burn::backend::{Autodiff, Backend, TensorMetadata, backend_extension};
 
 /// A valid (unpadded) square-kernel convolution computed on host buffers.
 #[backend_extension(
@@ -30,39 +30,6 @@ pub trait HostConvOps: Backend {
         stride: usize,
         relu: bool,
     ) -> FloatTensor<Self>;
-}
-
-/// Read access to a float tensor's values as one contiguous `f32` slice.
-pub trait HostRead: Backend {
-    /// Calls `f` on the tensor's values (a copy only where the backend needs one).
-    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
-        f(&to_host::<Self>(t.clone()))
-    }
-}
-
-#[cfg(feature = "flex")]
-impl HostRead for burn::backend::Flex {
-    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
-        match t.as_slice::<f32>() {
-            Some(values) => f(values),
-            None => f(&to_host::<Self>(t.clone())),
-        }
-    }
-}
-
-#[cfg(feature = "ndarray")]
-impl HostRead for burn::backend::NdArray {
-    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
-        // ndarray's own read copies element by element when the array is shared (the
-        // autodiff graph always holds another reference): most of its time in a profile.
-        if let burn::backend::ndarray::NdArrayTensor::F32(storage) = t {
-            let view = storage.view();
-            if let Some(values) = view.as_slice() {
-                return f(values);
-            }
-        }
-        f(&to_host::<Self>(t.clone()))
-    }
 }
 
 #[cfg(feature = "flex")]
@@ -225,26 +192,4 @@ fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize) -> ConvGeometry
         kernel: kh,
         stride,
     }
-}
-
-/// The contiguous `f32` values of a tensor (CPU backends: at most one copy).
-fn to_host<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
-    let data = try_read_sync(B::float_into_data(t))
-        .expect("a CPU backend reads synchronously")
-        .expect("reading a CPU tensor cannot fail");
-    let data = if data.dtype() == DType::F32 {
-        data
-    } else {
-        data.convert::<f32>()
-    };
-    data.try_into_vec::<f32>().expect("converted to f32")
-}
-
-/// A tensor of `B` holding `values` in `shape`.
-fn from_host<B: Backend, const D: usize>(
-    values: Vec<f32>,
-    shape: [usize; D],
-    device: &B::Device,
-) -> FloatTensor<B> {
-    B::float_from_data(TensorData::new(values, shape), device)
 }

@@ -5,7 +5,7 @@
 //! row-major, so the forward pass is `W [out, in k k] x cols`, the weight gradient is
 //! `dY x cols^T` summed over images, and the input gradient scatters `W^T x dY` back.
 
-use gemm::{Parallelism, gemm};
+use crate::host_gemm::{Parallelism, matmul};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
@@ -150,54 +150,6 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], image: &mut [f32]) {
     }
 }
 
-/// `dst = (accumulate ? dst : 0) + lhs x rhs`, all row-major unless the strides say
-/// otherwise (`(row, col)` strides per operand), single-threaded: parallelism is over images.
-#[allow(clippy::too_many_arguments)]
-fn matmul(
-    (m, n, k): (usize, usize, usize),
-    dst: &mut [f32],
-    accumulate: bool,
-    lhs: &[f32],
-    (lhs_rs, lhs_cs): (usize, usize),
-    rhs: &[f32],
-    (rhs_rs, rhs_cs): (usize, usize),
-) {
-    assert!(dst.len() >= m * n, "gemm destination too small");
-    assert!(
-        lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
-        "gemm lhs too small"
-    );
-    assert!(
-        rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
-        "gemm rhs too small"
-    );
-    // SAFETY: the asserts above keep every index the strides reach inside the slices, and
-    // `dst` is borrowed mutably, so it aliases neither operand.
-    unsafe {
-        gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            lhs.as_ptr(),
-            lhs_cs as isize,
-            lhs_rs as isize,
-            rhs.as_ptr(),
-            rhs_cs as isize,
-            rhs_rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            Parallelism::None,
-        );
-    }
-}
-
 /// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
 /// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
 pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
@@ -220,6 +172,7 @@ pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: 
                     (patch, 1),
                     cols,
                     (n, 1),
+                    Parallelism::None,
                 );
                 if relu {
                     // A select, not a branch: vectorised, and NaN stays NaN as in burn's relu.
@@ -260,6 +213,7 @@ pub fn input_grad(g: &ConvGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
                         (1, patch),
                         grad,
                         (n, 1),
+                        Parallelism::None,
                     );
                 } else {
                     matmul(
@@ -270,6 +224,7 @@ pub fn input_grad(g: &ConvGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
                         (1, patch),
                         grad,
                         (n, 1),
+                        Parallelism::None,
                     );
                     col2im_add(g, cols, image);
                 }
@@ -302,6 +257,7 @@ pub fn weight_and_bias_grad(g: &ConvGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32
                 (n, 1),
                 cols_ref,
                 (1, n),
+                Parallelism::None,
             );
             for (b, row) in db.iter_mut().zip(grad.chunks(n)) {
                 *b += row.iter().sum::<f32>();

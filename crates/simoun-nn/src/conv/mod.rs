@@ -12,7 +12,8 @@ mod layer;
 pub use extension::HostConvOps;
 pub use layer::ValidConv2d;
 
-use burn::backend::{Dispatch, DispatchDevice};
+use crate::host_tensor::host_ops_serve;
+use burn::backend::Dispatch;
 use burn::tensor::activation;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
@@ -49,18 +50,7 @@ pub fn conv_implementation() -> ConvImplementation {
 
 /// Whether the host op serves `device` (flex or ndarray, with or without autodiff).
 pub fn host_conv_serves(device: &Device) -> bool {
-    fn serves(device: &DispatchDevice) -> bool {
-        match device {
-            #[cfg(feature = "flex")]
-            DispatchDevice::Flex(_) => true,
-            #[cfg(feature = "ndarray")]
-            DispatchDevice::NdArray(_) => true,
-            DispatchDevice::Autodiff(inner) => serves(&inner.clone().inner()),
-            #[allow(unreachable_patterns)]
-            _ => false,
-        }
-    }
-    serves(device.as_dispatch())
+    host_ops_serve(device)
 }
 
 /// `conv(x, weight) + bias` without padding: x `[B, C, H, W]`, weight `[O, C, k, k]`,

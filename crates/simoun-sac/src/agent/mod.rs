@@ -15,6 +15,7 @@ use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rayon::prelude::*;
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{
     Augmentation, Contrastive, ContrastiveConfig, Curiosity, CuriosityConfig, CuriosityKind,
@@ -239,8 +240,7 @@ impl Agent {
     ) -> BatchTensors {
         let [b, _, _, h, w] = shape;
         let to_tensor = |bytes: &[u8]| {
-            let v: Vec<f32> = bytes.iter().map(|&x| f32::from(x) / 255.0).collect();
-            Tensor::<5>::from_data(TensorData::new(v, shape), &self.device)
+            Tensor::<5>::from_data(TensorData::new(unit_floats(bytes), shape), &self.device)
         };
         let mode = match self.config.augmentation {
             Augmentation::Mixed => {
@@ -506,8 +506,7 @@ impl Agent {
 
     /// Observation tensor for acting from host values.
     pub fn obs_tensor_pixels(&self, obs: &[u8], shape: [usize; 5]) -> Tensor<5> {
-        let v: Vec<f32> = obs.iter().map(|&x| f32::from(x) / 255.0).collect();
-        Tensor::from_data(TensorData::new(v, shape), &self.device)
+        Tensor::from_data(TensorData::new(unit_floats(obs), shape), &self.device)
     }
 
     /// Observation tensor for acting from a state vector.
@@ -517,6 +516,12 @@ impl Agent {
             &self.device,
         )
     }
+}
+
+/// Pixel bytes as floats in `[0, 1]`, converted on all threads (a batch of 128 stacks
+/// is 8 M bytes, done twice per update).
+fn unit_floats(bytes: &[u8]) -> Vec<f32> {
+    bytes.par_iter().map(|&x| f32::from(x) / 255.0).collect()
 }
 
 /// FICM's target: the newest frame's change `o_{t+1} - o_t`, grey, average-pooled to

@@ -1,0 +1,82 @@
+//! Host views of CPU tensors: the values of a flex or ndarray float tensor as one `f32`
+//! slice (without a copy where the backend allows), and tensors made from host values.
+//! The host ops ([`crate::conv`], [`crate::dense`]) read and write through these.
+
+// burn marks ndarray deprecated; it stays one of our supported CPU backends.
+#![allow(deprecated)]
+
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Backend, DispatchDevice, try_read_sync};
+use burn::tensor::Device;
+use burn::tensor::{DType, TensorData};
+
+/// Whether the host ops serve `device`: flex or ndarray, with or without autodiff.
+pub fn host_ops_serve(device: &Device) -> bool {
+    fn serves(device: &DispatchDevice) -> bool {
+        match device {
+            #[cfg(feature = "flex")]
+            DispatchDevice::Flex(_) => true,
+            #[cfg(feature = "ndarray")]
+            DispatchDevice::NdArray(_) => true,
+            DispatchDevice::Autodiff(inner) => serves(&inner.clone().inner()),
+            #[allow(unreachable_patterns)]
+            _ => false,
+        }
+    }
+    serves(device.as_dispatch())
+}
+
+/// Read access to a float tensor's values as one contiguous `f32` slice.
+pub trait HostRead: Backend {
+    /// Calls `f` on the tensor's values (a copy only where the backend needs one).
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        f(&to_host::<Self>(t.clone()))
+    }
+}
+
+#[cfg(feature = "flex")]
+impl HostRead for burn::backend::Flex {
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        match t.as_slice::<f32>() {
+            Some(values) => f(values),
+            None => f(&to_host::<Self>(t.clone())),
+        }
+    }
+}
+
+#[cfg(feature = "ndarray")]
+impl HostRead for burn::backend::NdArray {
+    fn with_host<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> R {
+        // ndarray's own read copies element by element when the array is shared (the
+        // autodiff graph always holds another reference): most of its time in a profile.
+        if let burn::backend::ndarray::NdArrayTensor::F32(storage) = t {
+            let view = storage.view();
+            if let Some(values) = view.as_slice() {
+                return f(values);
+            }
+        }
+        f(&to_host::<Self>(t.clone()))
+    }
+}
+
+/// The contiguous `f32` values of a tensor (CPU backends: at most one copy).
+pub(crate) fn to_host<B: Backend>(t: FloatTensor<B>) -> Vec<f32> {
+    let data = try_read_sync(B::float_into_data(t))
+        .expect("a CPU backend reads synchronously")
+        .expect("reading a CPU tensor cannot fail");
+    let data = if data.dtype() == DType::F32 {
+        data
+    } else {
+        data.convert::<f32>()
+    };
+    data.try_into_vec::<f32>().expect("converted to f32")
+}
+
+/// A tensor of `B` holding `values` in `shape`.
+pub(crate) fn from_host<B: Backend, const D: usize>(
+    values: Vec<f32>,
+    shape: [usize; D],
+    device: &B::Device,
+) -> FloatTensor<B> {
+    B::float_from_data(TensorData::new(values, shape), device)
+}

@@ -1,0 +1,75 @@
+//! The host dense layer equals burn's `linear`, forward and all three gradients, on every
+//! CPU backend, for the FC head's long input and for small shapes.
+
+#![allow(deprecated)]
+
+use burn::tensor::module::linear;
+use burn::tensor::{Device, Distribution, Tensor};
+use simoun_nn::dense::dense;
+
+fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap()
+}
+
+fn assert_close(what: &str, got: &[f32], want: &[f32]) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= 1e-4 * scale,
+            "{what}[{i}]: {g} vs {w} (scale {scale})"
+        );
+    }
+}
+
+/// `(rows, inputs, outputs)`: a head at DMControl size, a ragged split, a tiny layer.
+const CASES: [(usize, usize, usize); 3] = [(4, 39_200, 50), (3, 5_001, 7), (2, 3, 2)];
+
+#[test]
+fn forward_and_gradients_equal_burns_linear() {
+    for device in [Device::flex(), Device::ndarray()] {
+        let device = device.autodiff();
+        device.seed(11);
+        for (b, k, n) in CASES {
+            let x = Tensor::<2>::random([b, k], Distribution::Normal(0.0, 1.0), &device);
+            let w = Tensor::<2>::random([k, n], Distribution::Normal(0.0, 0.02), &device);
+            let bias = Tensor::<1>::random([n], Distribution::Normal(0.0, 1.0), &device);
+            let r = Tensor::<2>::random([b, n], Distribution::Normal(0.0, 1.0), &device);
+            let run = |ours: bool| {
+                let (x, w, bias) = (
+                    x.clone().require_grad(),
+                    w.clone().require_grad(),
+                    bias.clone().require_grad(),
+                );
+                let y = if ours {
+                    dense(x.clone(), w.clone(), bias.clone())
+                } else {
+                    linear(x.clone(), w.clone(), Some(bias.clone()))
+                };
+                let grads = (y.clone() * r.clone()).sum().backward();
+                [
+                    to_vec(y),
+                    to_vec(x.grad(&grads).unwrap()),
+                    to_vec(w.grad(&grads).unwrap()),
+                    to_vec(bias.grad(&grads).unwrap()),
+                ]
+            };
+            let ours = run(true);
+            let reference = run(false);
+            let case = format!("{:?} {b}x{k} -> {n}", device.clone().inner());
+            for (part, (o, r)) in ["y", "dx", "dW", "db"]
+                .iter()
+                .zip(ours.iter().zip(&reference))
+            {
+                assert_close(&format!("{case} {part}"), o, r);
+            }
+            // Without autodiff, the same forward values.
+            let plain = to_vec(dense(
+                x.clone().inner(),
+                w.clone().inner(),
+                bias.clone().inner(),
+            ));
+            assert_close(&format!("{case} y without autodiff"), &plain, &reference[0]);
+        }
+    }
+}
