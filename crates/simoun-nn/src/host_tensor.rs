@@ -9,6 +9,8 @@ use burn::backend::tensor::FloatTensor;
 use burn::backend::{Backend, DispatchDevice, try_read_sync};
 use burn::tensor::Device;
 use burn::tensor::{DType, TensorData};
+use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Whether the host ops serve `device`: flex or ndarray, with or without autodiff.
 pub fn host_ops_serve(device: &Device) -> bool {
@@ -79,4 +81,16 @@ pub(crate) fn from_host<B: Backend, const D: usize>(
     device: &B::Device,
 ) -> FloatTensor<B> {
     B::float_from_data(TensorData::new(values, shape), device)
+}
+
+/// `len` zeros written by all threads (a large `vec![0.0; len]` is one serial memset
+/// when the allocator reuses memory, the main thread's biggest cost in a profile).
+pub(crate) fn zeros(len: usize) -> Vec<f32> {
+    let mut v = Vec::with_capacity(len);
+    v.spare_capacity_mut()
+        .par_chunks_mut(1 << 16)
+        .for_each(|chunk| chunk.fill(MaybeUninit::new(0.0)));
+    // SAFETY: the loop above initialised each of the first `len` elements.
+    unsafe { v.set_len(len) };
+    v
 }

@@ -18,10 +18,11 @@
 
 use crate::conv::ValidConv2d;
 use crate::init;
+use crate::softmax::softmax_last_dim;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::pool::AvgPool2dConfig;
-use burn::tensor::activation::{sigmoid, softmax};
+use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -193,7 +194,7 @@ impl Interaction {
     fn scores(&self, q: Tensor<4>, k: Tensor<4>) -> Tensor<3> {
         let q = q.flatten::<3>(2, 3).swap_dims(1, 2);
         let k = k.flatten::<3>(2, 3);
-        softmax(q.matmul(k).div_scalar((self.key_dim as f64).sqrt()), 2)
+        softmax_last_dim(q.matmul(k).div_scalar((self.key_dim as f64).sqrt()))
     }
 
     /// Weighted values: `[B, N, Np] x [B, C, hp, wp] -> [B, C, N]`.

@@ -18,6 +18,7 @@ pub mod host_tensor;
 pub mod init;
 pub mod interaction;
 pub mod mlp;
+pub mod softmax;
 pub mod trunk;
 
 pub use actor::{Actor, ActorConfig, PolicySample};

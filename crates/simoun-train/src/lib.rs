@@ -1,6 +1,7 @@
 //! The simoun training program: config, training loop, evaluation, logs and atomic
 //! checkpoints, and the benchmarks.
 
+pub mod allocator;
 pub mod bench;
 pub mod checkpoint;
 pub mod config;

@@ -6,8 +6,8 @@
 //! `dY x cols^T` summed over images, and the input gradient scatters `W^T x dY` back.
 
 use crate::host_gemm::{Parallelism, matmul};
+use crate::host_tensor::zeros;
 use rayon::prelude::*;
-use std::mem::MaybeUninit;
 
 /// Shapes of one valid (unpadded) square-kernel convolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,18 +73,6 @@ impl ConvGeometry {
             }
         ]
     }
-}
-
-/// `len` zeros written by all threads (a large `vec![0.0; len]` is one serial memset
-/// when the allocator reuses memory, the main thread's biggest cost in a profile).
-fn zeros(len: usize) -> Vec<f32> {
-    let mut v = Vec::with_capacity(len);
-    v.spare_capacity_mut()
-        .par_chunks_mut(1 << 16)
-        .for_each(|chunk| chunk.fill(MaybeUninit::new(0.0)));
-    // SAFETY: the loop above initialised each of the first `len` elements.
-    unsafe { v.set_len(len) };
-    v
 }
 
 /// One image's column matrix: the image itself for a pointwise conv, else `buffer`

@@ -3,6 +3,7 @@
 //! next to the PyTorch reference (`bench/python/simoun_update.py`) run in the same call.
 
 use super::median;
+use crate::allocator::GLIBC_TUNABLES;
 use crate::trainer::pixel_tensors;
 use anyhow::{Context, Result};
 use burn::module::Module;
@@ -169,11 +170,18 @@ fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) 
     Ok(median(times))
 }
 
-/// The PyTorch reference's median times (ms) for each part, or why it could not run.
-fn pytorch(args: &UpdateBenchArgs) -> Result<serde_json::Value, String> {
+/// The PyTorch reference's median times (ms) for each part, or why it could not run;
+/// with `our_malloc`, under the allocator settings our binary uses.
+fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value, String> {
     let script = args.root.join("bench/python/simoun_update.py");
     let batches: Vec<String> = args.batches.iter().map(|b| b.to_string()).collect();
-    let out = Command::new(&args.python)
+    let mut command = Command::new(&args.python);
+    if our_malloc {
+        command.env("GLIBC_TUNABLES", GLIBC_TUNABLES);
+    } else {
+        command.env_remove("GLIBC_TUNABLES");
+    }
+    let out = command
         .arg(&script)
         .args(["--size", &args.size.to_string()])
         .args(["--repeats", &args.repeats.to_string()])
@@ -204,14 +212,23 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
         args.repeats,
         s = args.size
     );
-    let reference = if args.skip_reference {
-        Err("skipped (--skip-reference true)".to_string())
+    let kept = crate::allocator::keep_freed_memory();
+    println!(
+        "  allocator: {}",
+        if kept {
+            "freed memory kept in the heap (glibc mallopt, as `simoun` always runs)"
+        } else {
+            "system defaults (not glibc)"
+        }
+    );
+    let (reference, tuned) = if args.skip_reference {
+        let why = Err("skipped (--skip-reference true)".to_string());
+        (why.clone(), why)
     } else {
-        pytorch(args)
+        (pytorch(args, false), pytorch(args, true))
     };
-    let torch_ms = |key: &str| {
-        reference
-            .as_ref()
+    let ms_of = |r: &Result<serde_json::Value, String>, key: &str| {
+        r.as_ref()
             .ok()
             .and_then(|v| v.get(key))
             .and_then(|v| v.as_f64())
@@ -224,11 +241,12 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
         parts.push((format!("full update b{b}"), format!("update_b{b}")));
     }
     println!(
-        "  {:<22} {:<28} {:>10} {:>10}",
-        "part", "backend", "ms", "/ PyTorch"
+        "  {:<22} {:<34} {:>9} {:>10} {:>22}",
+        "part", "backend", "ms", "/ PyTorch", "/ PyTorch, our malloc"
     );
+    let ratio = |ms: f64, t: Option<f64>| t.map_or("-".to_string(), |t| format!("{:.2}", ms / t));
     for (label, key) in &parts {
-        let torch = torch_ms(key);
+        let (torch, torch_tuned) = (ms_of(&reference, key), ms_of(&tuned, key));
         let mut all = variants(args.slow_references);
         if let Some(backend) = &args.backend {
             all.retain(|v| v.backend == backend);
@@ -248,25 +266,29 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
                     .context("batch")?;
                 time_full_update(&device, batch, args.size, args.repeats)?
             };
-            let ratio = torch.map_or("-".to_string(), |t| format!("{:.2}", ms / t));
-            println!("  {label:<22} {:<28} {ms:>10.1} {ratio:>10}", variant.name);
+            println!(
+                "  {label:<22} {:<34} {ms:>9.1} {:>10} {:>22}",
+                variant.name,
+                ratio(ms, torch),
+                ratio(ms, torch_tuned)
+            );
         }
         set_conv_implementation(ConvImplementation::Auto);
-        match torch {
-            Some(t) => println!(
-                "  {label:<22} {:<28} {t:>10.1} {:>10}",
-                "PyTorch (reference)", "1.00"
-            ),
-            None => println!("  {label:<22} {:<28} {:>10}", "PyTorch (reference)", "-"),
+        for (name, t) in [
+            ("PyTorch (reference, defaults)", torch),
+            ("PyTorch (reference, our malloc)", torch_tuned),
+        ] {
+            let ms = t.map_or("-".to_string(), |t| format!("{t:.1}"));
+            println!("  {label:<22} {name:<34} {ms:>9}");
         }
     }
-    if let Err(why) = reference {
-        println!("  PyTorch reference not measured: {why}");
-    } else if let Some(v) = reference.as_ref().ok().and_then(|v| v.get("torch")) {
-        println!(
-            "  PyTorch {v}, {} threads",
-            torch_ms("threads").unwrap_or(0.0)
-        );
+    match (&reference, &tuned) {
+        (Err(why), _) | (_, Err(why)) => println!("  PyTorch reference not measured: {why}"),
+        (Ok(v), _) => println!(
+            "  PyTorch {}, {} threads; \"our malloc\": GLIBC_TUNABLES={GLIBC_TUNABLES}",
+            v.get("torch").map_or("?".to_string(), |t| t.to_string()),
+            ms_of(&reference, "threads").unwrap_or(0.0)
+        ),
     }
     Ok(())
 }

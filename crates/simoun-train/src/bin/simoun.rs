@@ -27,6 +27,7 @@ commands:
       one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
 fn main() -> Result<()> {
+    simoun_train::allocator::keep_freed_memory();
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("bench") => bench(&args[1..]),
