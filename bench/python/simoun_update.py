@@ -202,13 +202,21 @@ class SimounAgent:
                 tp.lerp_(p, 0.05)
 
 
+def sync():
+    """Waits for queued GPU work (a no-op on the CPU)."""
+    if torch.cuda.is_available() and torch.get_default_device().type == "cuda":
+        torch.cuda.synchronize()
+
+
 def timed(fn, repeats, warm_up=2):
     for _ in range(warm_up):
         fn()
+    sync()
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
+        sync()
         times.append((time.perf_counter() - t) * 1e3)
     return statistics.median(times)
 
@@ -219,11 +227,13 @@ def main():
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--encoder-batch", type=int, default=128)
     p.add_argument("--batches", type=int, nargs="*", default=[128, 64])
+    p.add_argument("--device", default="cpu", help="cpu or cuda (the same GPU as ours)")
     args = p.parse_args()
+    torch.set_default_device(args.device)
     threads = os.cpu_count()
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    out = {"torch": torch.__version__, "threads": threads}
+    out = {"torch": torch.__version__, "threads": threads, "device": args.device}
 
     # The encoder step of platform.md: 4 convs, FC 50, LayerNorm, tanh; fwd + bwd + Adam.
     trunk, head = conv_trunk(9), Head(32 * trunk_out(args.size) ** 2)

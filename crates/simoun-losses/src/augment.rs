@@ -1,7 +1,5 @@
 //! Augmentations of the appearance path (Sec. 3.5); the motion path is never augmented.
 
-use burn::tensor::module::conv2d;
-use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Tensor, TensorData};
 use rand::Rng;
 use rand::distr::Distribution;
@@ -61,12 +59,10 @@ pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng) -> Tensor<5> {
     let weights: Vec<f32> = (0..c * c * 9).map(|_| normal.sample(rng)).collect();
     let device = frames.device();
     let weight = Tensor::<4>::from_data(TensorData::new(weights, [c, c, 3, 3]), &device);
-    let out = conv2d(
-        frames.reshape([b * k, c, h, w]),
-        weight,
-        None,
-        ConvOptions::new([1, 1], [1, 1], [1, 1], 1),
-    );
+    // Through the encoder's conv op: on the CPU backends all threads work on it (burn's
+    // padded conv2d runs there on one thread).
+    let bias = Tensor::zeros([c], &device);
+    let out = simoun_nn::conv2d_padded(frames.reshape([b * k, c, h, w]), weight, bias, 1);
     out.reshape([b, k, c, h, w])
 }
 

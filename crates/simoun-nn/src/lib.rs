@@ -22,7 +22,7 @@ pub mod softmax;
 pub mod trunk;
 
 pub use actor::{Actor, ActorConfig, PolicySample};
-pub use conv::{ValidConv2d, conv2d_valid, conv2d_valid_relu};
+pub use conv::{ValidConv2d, conv2d_padded, conv2d_valid, conv2d_valid_relu};
 pub use critic::{TwinCritic, TwinCriticConfig};
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
 pub use fusion::{Fusion, FusionKind};

@@ -7,7 +7,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
-use simoun_nn::conv::{conv2d_valid, conv2d_valid_relu, host_conv_serves};
+use simoun_nn::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
 
 fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().unwrap()
@@ -137,6 +137,56 @@ fn forward_without_autodiff_equals_burns_conv2d() {
             let rectified = to_vec(conv2d_valid_relu(x, weight, bias, s));
             let want: Vec<f32> = want.iter().map(|v| v.max(0.0)).collect();
             assert_close("forward relu", &rectified, &want);
+        }
+    }
+}
+
+#[test]
+fn padded_conv_equals_burns_padded_conv2d() {
+    for device in cpu_devices() {
+        let device = device.autodiff();
+        device.seed(9);
+        // The random-conv augmentation's shape (3 -> 3, 3x3, pad 1) and wider padding.
+        for (b, c, h, w, o, k, p) in [(4, 3, 12, 10, 3, 3, 1), (2, 4, 7, 9, 5, 3, 2)] {
+            let x = Tensor::<4>::random([b, c, h, w], Distribution::Normal(0.0, 1.0), &device);
+            let weight = Tensor::<4>::random([o, c, k, k], Distribution::Normal(0.0, 0.3), &device);
+            let bias = Tensor::<1>::random([o], Distribution::Normal(0.0, 1.0), &device);
+            let r = Tensor::<4>::random(
+                [b, o, h + 2 * p - k + 1, w + 2 * p - k + 1],
+                Distribution::Normal(0.0, 1.0),
+                &device,
+            );
+            let run = |ours: bool| {
+                let (x, weight, bias) = (
+                    x.clone().require_grad(),
+                    weight.clone().require_grad(),
+                    bias.clone().require_grad(),
+                );
+                let y = if ours {
+                    conv2d_padded(x.clone(), weight.clone(), bias.clone(), p)
+                } else {
+                    let options = ConvOptions::new([1, 1], [p, p], [1, 1], 1);
+                    conv2d(x.clone(), weight.clone(), Some(bias.clone()), options)
+                };
+                let grads = (y.clone() * r.clone()).sum().backward();
+                [
+                    to_vec(y),
+                    to_vec(x.grad(&grads).unwrap()),
+                    to_vec(weight.grad(&grads).unwrap()),
+                    to_vec(bias.grad(&grads).unwrap()),
+                ]
+            };
+            let (ours, reference) = (run(true), run(false));
+            let case = format!(
+                "{:?} {b}x{c}x{h}x{w} -> {o}, k{k} pad {p}",
+                device.clone().inner()
+            );
+            for (part, (a, e)) in ["y", "dx", "dW", "db"]
+                .iter()
+                .zip(ours.iter().zip(&reference))
+            {
+                assert_close(&format!("{case} {part}"), a, e);
+            }
         }
     }
 }

@@ -21,13 +21,14 @@ use burn::backend::{Autodiff, Backend, TensorMetadata, backend_extension};
     Autodiff,
 )]
 pub trait HostConvOps: Backend {
-    /// `conv(x, weight) + bias` with the given stride, then `max(., 0)` when `relu`:
-    /// x `[B, C, H, W]`, weight `[O, C, k, k]`, bias `[O]`.
+    /// `conv(x, weight) + bias` with the given stride and zero padding, then `max(., 0)`
+    /// when `relu`: x `[B, C, H, W]`, weight `[O, C, k, k]`, bias `[O]`.
     fn host_conv2d(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        padding: usize,
         relu: bool,
     ) -> FloatTensor<Self>;
 }
@@ -39,9 +40,10 @@ impl HostConvOps for burn::backend::Flex {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        padding: usize,
         relu: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, relu)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu)
     }
 }
 
@@ -52,9 +54,10 @@ impl HostConvOps for burn::backend::NdArray {
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        padding: usize,
         relu: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, relu)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu)
     }
 }
 
@@ -64,9 +67,10 @@ fn forward_on_host<B: HostRead>(
     weight: &FloatTensor<B>,
     bias: &FloatTensor<B>,
     stride: usize,
+    padding: usize,
     relu: bool,
 ) -> FloatTensor<B> {
-    let g = geometry(x, weight, stride);
+    let g = geometry(x, weight, stride, padding);
     let y = B::with_host(x, |x| {
         B::with_host(weight, |w| {
             B::with_host(bias, |b| host::forward(&g, x, w, b, relu))
@@ -85,6 +89,7 @@ struct HostConv2dState<B: Backend> {
     x: FloatTensor<B>,
     weight: FloatTensor<B>,
     stride: usize,
+    padding: usize,
     /// The rectified output when the ReLU was fused (its sign masks the gradient).
     relu_output: Option<FloatTensor<B>>,
 }
@@ -99,10 +104,11 @@ impl<B: HostRead> Backward<B, 3> for HostConv2dBackward {
             x,
             weight,
             stride,
+            padding,
             relu_output,
         } = ops.state;
         let device = dy.device();
-        let g = geometry(&x, &weight, stride);
+        let g = geometry(&x, &weight, stride, padding);
         let weight_shape = weight.shape().dims::<4>();
         // The gradient before the ReLU, as a tensor so both gradients below read it alike.
         let dy = match relu_output {
@@ -139,6 +145,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
         stride: usize,
+        padding: usize,
         relu: bool,
     ) -> FloatTensor<Self> {
         let nodes = [x.node(), weight.node(), bias.node()];
@@ -147,7 +154,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
             weight.into_primitive(),
             bias.into_primitive(),
         );
-        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride, relu);
+        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride, padding, relu);
         match HostConv2dBackward
             .prepare::<C>(nodes)
             .compute_bound()
@@ -158,6 +165,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
                     x,
                     weight,
                     stride,
+                    padding,
                     relu_output: relu.then(|| y.clone()),
                 };
                 prep.finish(state, y)
@@ -168,7 +176,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
 }
 
 /// The geometry of a convolution of `x` by `weight`.
-fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize) -> ConvGeometry {
+fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize, padding: usize) -> ConvGeometry {
     let [batch, c_in, h_in, w_in] = x.shape().dims::<4>();
     let [c_out, w_c_in, kh, kw] = weight.shape().dims::<4>();
     assert_eq!(
@@ -180,8 +188,8 @@ fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize) -> ConvGeometry
         "conv: only square kernels are supported, got {kh}x{kw}"
     );
     assert!(
-        h_in >= kh && w_in >= kw && stride >= 1,
-        "conv: a {kh}x{kw} kernel does not fit a {h_in}x{w_in} input (stride {stride})"
+        h_in + 2 * padding >= kh && w_in + 2 * padding >= kw && stride >= 1,
+        "conv: a {kh}x{kw} kernel does not fit a {h_in}x{w_in} input (stride {stride}, padding {padding})"
     );
     ConvGeometry {
         batch,
@@ -191,5 +199,6 @@ fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize) -> ConvGeometry
         c_out,
         kernel: kh,
         stride,
+        padding,
     }
 }

@@ -26,17 +26,19 @@ pub struct ConvGeometry {
     pub kernel: usize,
     /// Stride in both directions.
     pub stride: usize,
+    /// Zeros added on every side of the input.
+    pub padding: usize,
 }
 
 impl ConvGeometry {
     /// Output height.
     pub fn h_out(&self) -> usize {
-        (self.h_in - self.kernel) / self.stride + 1
+        (self.h_in + 2 * self.padding - self.kernel) / self.stride + 1
     }
 
     /// Output width.
     pub fn w_out(&self) -> usize {
-        (self.w_in - self.kernel) / self.stride + 1
+        (self.w_in + 2 * self.padding - self.kernel) / self.stride + 1
     }
 
     /// Rows of the column matrix: `c_in * k * k`.
@@ -57,9 +59,9 @@ impl ConvGeometry {
         self.c_out * self.positions()
     }
 
-    /// Whether the column matrix is the image itself (1x1 kernel, stride 1).
+    /// Whether the column matrix is the image itself (1x1 kernel, stride 1, no padding).
     fn is_pointwise(&self) -> bool {
-        self.kernel == 1 && self.stride == 1
+        self.kernel == 1 && self.stride == 1 && self.padding == 0
     }
 
     /// A per-thread buffer for one image's columns (empty when the image is its own).
@@ -86,23 +88,45 @@ fn columns<'a>(g: &ConvGeometry, image: &'a [f32], buffer: &'a mut [f32]) -> &'a
     }
 }
 
-/// Fills `cols` (`[patch, positions]`) with the patches of one image.
+/// The output positions `o` (of `out`) whose input `o * stride + offset - padding` lies
+/// inside `0..len`, as `lo..hi`; the others read the zero padding.
+fn inside(out: usize, stride: usize, offset: usize, padding: usize, len: usize) -> (usize, usize) {
+    let lo = padding.saturating_sub(offset).div_ceil(stride);
+    let hi = (len + padding)
+        .saturating_sub(offset)
+        .div_ceil(stride)
+        .min(out);
+    (lo.min(hi), hi)
+}
+
+/// Fills `cols` (`[patch, positions]`) with the patches of one image, zeros where a
+/// patch reaches into the padding.
 fn im2col(g: &ConvGeometry, image: &[f32], cols: &mut [f32]) {
-    let (k, s, h_out, w_out) = (g.kernel, g.stride, g.h_out(), g.w_out());
+    let (k, s, p, h_out, w_out) = (g.kernel, g.stride, g.padding, g.h_out(), g.w_out());
     let n = h_out * w_out;
     for c in 0..g.c_in {
         let plane = &image[c * g.h_in * g.w_in..(c + 1) * g.h_in * g.w_in];
         for i in 0..k {
+            let (y_lo, y_hi) = inside(h_out, s, i, p, g.h_in);
             for j in 0..k {
+                let (x_lo, x_hi) = inside(w_out, s, j, p, g.w_in);
                 let row = &mut cols[((c * k + i) * k + j) * n..][..n];
                 for oy in 0..h_out {
-                    let src = &plane[(oy * s + i) * g.w_in + j..];
                     let dst = &mut row[oy * w_out..(oy + 1) * w_out];
+                    if !(y_lo..y_hi).contains(&oy) {
+                        dst.fill(0.0);
+                        continue;
+                    }
+                    let src = &plane[(oy * s + i - p) * g.w_in..][..g.w_in];
+                    let x0 = x_lo * s + j - p;
+                    dst[..x_lo].fill(0.0);
+                    dst[x_hi..].fill(0.0);
+                    let dst = &mut dst[x_lo..x_hi];
                     if s == 1 {
-                        dst.copy_from_slice(&src[..w_out]);
+                        dst.copy_from_slice(&src[x0..x0 + dst.len()]);
                     } else {
-                        for (ox, d) in dst.iter_mut().enumerate() {
-                            *d = src[ox * s];
+                        for (t, d) in dst.iter_mut().enumerate() {
+                            *d = src[x0 + t * s];
                         }
                     }
                 }
@@ -111,25 +135,29 @@ fn im2col(g: &ConvGeometry, image: &[f32], cols: &mut [f32]) {
     }
 }
 
-/// Adds the columns `cols` (`[patch, positions]`) back onto the image they came from.
+/// Adds the columns `cols` (`[patch, positions]`) back onto the image they came from
+/// (what fell on the padding is dropped).
 fn col2im_add(g: &ConvGeometry, cols: &[f32], image: &mut [f32]) {
-    let (k, s, h_out, w_out) = (g.kernel, g.stride, g.h_out(), g.w_out());
+    let (k, s, p, h_out, w_out) = (g.kernel, g.stride, g.padding, g.h_out(), g.w_out());
     let n = h_out * w_out;
     for c in 0..g.c_in {
         let plane = &mut image[c * g.h_in * g.w_in..(c + 1) * g.h_in * g.w_in];
         for i in 0..k {
+            let (y_lo, y_hi) = inside(h_out, s, i, p, g.h_in);
             for j in 0..k {
+                let (x_lo, x_hi) = inside(w_out, s, j, p, g.w_in);
                 let row = &cols[((c * k + i) * k + j) * n..][..n];
-                for oy in 0..h_out {
-                    let dst = &mut plane[(oy * s + i) * g.w_in + j..];
-                    let src = &row[oy * w_out..(oy + 1) * w_out];
+                for oy in y_lo..y_hi {
+                    let dst = &mut plane[(oy * s + i - p) * g.w_in..][..g.w_in];
+                    let src = &row[oy * w_out + x_lo..oy * w_out + x_hi];
+                    let x0 = x_lo * s + j - p;
                     if s == 1 {
-                        for (d, v) in dst[..w_out].iter_mut().zip(src) {
+                        for (d, v) in dst[x0..x0 + src.len()].iter_mut().zip(src) {
                             *d += v;
                         }
                     } else {
-                        for (ox, v) in src.iter().enumerate() {
-                            dst[ox * s] += v;
+                        for (t, v) in src.iter().enumerate() {
+                            dst[x0 + t * s] += v;
                         }
                     }
                 }
@@ -266,7 +294,7 @@ mod tests {
 
     /// The convolution straight from its definition.
     fn naive(g: &ConvGeometry, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
-        let (h_out, w_out, k, s) = (g.h_out(), g.w_out(), g.kernel, g.stride);
+        let (h_out, w_out, k, s, p) = (g.h_out(), g.w_out(), g.kernel, g.stride, g.padding);
         let mut y = vec![0.0; g.batch * g.c_out * h_out * w_out];
         for n in 0..g.batch {
             for o in 0..g.c_out {
@@ -276,9 +304,11 @@ mod tests {
                         for c in 0..g.c_in {
                             for i in 0..k {
                                 for j in 0..k {
-                                    let xi = ((n * g.c_in + c) * g.h_in + oy * s + i) * g.w_in
-                                        + ox * s
-                                        + j;
+                                    let (iy, ix) = (oy * s + i, ox * s + j);
+                                    if iy < p || ix < p || iy - p >= g.h_in || ix - p >= g.w_in {
+                                        continue;
+                                    }
+                                    let xi = ((n * g.c_in + c) * g.h_in + iy - p) * g.w_in + ix - p;
                                     acc += x[xi] * w[((o * g.c_in + c) * k + i) * k + j];
                                 }
                             }
@@ -298,7 +328,7 @@ mod tests {
     }
 
     fn geometries() -> Vec<ConvGeometry> {
-        let g = |batch, c_in, h_in, w_in, c_out, kernel, stride| ConvGeometry {
+        let g = |batch, c_in, h_in, w_in, c_out, kernel, stride, padding| ConvGeometry {
             batch,
             c_in,
             h_in,
@@ -306,12 +336,18 @@ mod tests {
             c_out,
             kernel,
             stride,
+            padding,
         };
         vec![
-            g(3, 5, 11, 9, 4, 3, 2),
-            g(2, 4, 8, 10, 3, 3, 1),
-            g(2, 6, 5, 7, 2, 1, 1),
-            g(1, 2, 9, 9, 3, 1, 2),
+            g(3, 5, 11, 9, 4, 3, 2, 0),
+            g(2, 4, 8, 10, 3, 3, 1, 0),
+            g(2, 6, 5, 7, 2, 1, 1, 0),
+            g(1, 2, 9, 9, 3, 1, 2, 0),
+            // Padded: the random-conv augmentation (3x3, pad 1) and odd combinations.
+            g(2, 3, 8, 7, 3, 3, 1, 1),
+            g(2, 2, 9, 8, 3, 3, 2, 1),
+            g(1, 2, 5, 6, 2, 3, 1, 2),
+            g(1, 3, 4, 4, 2, 1, 1, 1),
         ]
     }
 

@@ -56,7 +56,18 @@ pub fn host_conv_serves(device: &Device) -> bool {
 /// `conv(x, weight) + bias` without padding: x `[B, C, H, W]`, weight `[O, C, k, k]`,
 /// bias `[O]`, output `[B, O, (H - k) / stride + 1, (W - k) / stride + 1]`.
 pub fn conv2d_valid(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
-    convolve(x, weight, bias, stride, false)
+    convolve(x, weight, bias, stride, 0, false)
+}
+
+/// `conv(x, weight) + bias` at stride 1 with `padding` zeros on every side (the
+/// random-conv augmentation's 3x3 filter keeps the frame size with `padding = 1`).
+pub fn conv2d_padded(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Tensor<1>,
+    padding: usize,
+) -> Tensor<4> {
+    convolve(x, weight, bias, 1, padding, false)
 }
 
 /// `relu(conv2d_valid(x, weight, bias, stride))`, fused into the convolution on the CPU
@@ -67,7 +78,7 @@ pub fn conv2d_valid_relu(
     bias: Tensor<1>,
     stride: usize,
 ) -> Tensor<4> {
-    convolve(x, weight, bias, stride, true)
+    convolve(x, weight, bias, stride, 0, true)
 }
 
 fn convolve(
@@ -75,6 +86,7 @@ fn convolve(
     weight: Tensor<4>,
     bias: Tensor<1>,
     stride: usize,
+    padding: usize,
     relu: bool,
 ) -> Tensor<4> {
     if conv_implementation() == ConvImplementation::Auto && host_conv_serves(&x.device()) {
@@ -83,11 +95,12 @@ fn convolve(
             weight.into_dispatch(),
             bias.into_dispatch(),
             stride,
+            padding,
             relu,
         );
         Tensor::from_dispatch(y)
     } else {
-        let options = ConvOptions::new([stride, stride], [0, 0], [1, 1], 1);
+        let options = ConvOptions::new([stride, stride], [padding, padding], [1, 1], 1);
         let y = conv2d(x, weight, Some(bias), options);
         if relu { activation::relu(y) } else { y }
     }

@@ -6,6 +6,7 @@
 //! products; both gradients have a long side of their own and let the GEMM split it.
 
 use crate::host_gemm::{Parallelism, matmul};
+use crate::host_tensor::zeros;
 use rayon::prelude::*;
 
 /// Shapes of one dense layer: x `[rows, inputs]`, W `[inputs, outputs]`, b `[outputs]`.
@@ -63,7 +64,7 @@ pub fn forward(g: &DenseGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Ve
 /// The gradient with respect to x: `dY W^T`, `[rows, inputs]`.
 pub fn input_grad(g: &DenseGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
-    let mut dx = vec![0.0f32; rows * k];
+    let mut dx = zeros(rows * k);
     matmul(
         (rows, k, n),
         &mut dx,
@@ -80,7 +81,7 @@ pub fn input_grad(g: &DenseGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
 /// The gradients with respect to W (`x^T dY`, `[inputs, outputs]`) and b (column sums).
 pub fn weight_and_bias_grad(g: &DenseGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
-    let mut dw = vec![0.0f32; k * n];
+    let mut dw = zeros(k * n);
     matmul(
         (k, n, rows),
         &mut dw,

@@ -38,8 +38,10 @@ pub struct UpdateBenchArgs {
     pub slow_references: bool,
     /// Time only the default training variant (for profiling).
     pub only_default: bool,
-    /// Time only the variants on this backend (`flex` or `ndarray`).
+    /// Time only the variants on this backend (`flex`, `ndarray`, or a GPU one built in).
     pub backend: Option<String>,
+    /// Where the PyTorch reference runs: `cpu`, or `cuda` next to a GPU backend.
+    pub reference_device: String,
     /// Do not run the PyTorch reference.
     pub skip_reference: bool,
     /// The venv's Python, for the PyTorch reference.
@@ -57,12 +59,8 @@ struct Variant {
 }
 
 impl Variant {
-    fn device(&self) -> Device {
-        match self.backend {
-            #[allow(deprecated)]
-            "ndarray" => Device::ndarray().autodiff(),
-            _ => Device::flex().autodiff(),
-        }
+    fn device(&self) -> Result<Device> {
+        crate::trainer::device(self.backend)
     }
 }
 
@@ -92,6 +90,19 @@ fn variants(slow_references: bool) -> Vec<Variant> {
             conv: ConvImplementation::Burn,
         });
     }
+    // GPU builds: burn's own ops there (our host ops serve only the CPU backends).
+    #[cfg(feature = "wgpu")]
+    v.push(Variant {
+        name: "wgpu",
+        backend: "wgpu",
+        conv: ConvImplementation::Auto,
+    });
+    #[cfg(feature = "cuda")]
+    v.push(Variant {
+        name: "cuda",
+        backend: "cuda",
+        conv: ConvImplementation::Auto,
+    });
     v
 }
 
@@ -186,6 +197,7 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
         .args(["--size", &args.size.to_string()])
         .args(["--repeats", &args.repeats.to_string()])
         .args(["--encoder-batch", &args.encoder_batch.to_string()])
+        .args(["--device", &args.reference_device])
         .arg("--batches")
         .args(&batches)
         .output()
@@ -256,7 +268,7 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
         }
         for variant in all {
             set_conv_implementation(variant.conv);
-            let device = variant.device();
+            let device = variant.device()?;
             let ms = if key == "encoder" {
                 time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
             } else {

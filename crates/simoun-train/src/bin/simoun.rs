@@ -4,6 +4,7 @@ use anyhow::{Context, Result, bail};
 use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
 };
+use simoun_train::trainer::available_backends;
 use simoun_train::{ObservationMode, TrainConfig, Trainer};
 use std::path::PathBuf;
 
@@ -23,7 +24,8 @@ commands:
   bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
       replay bytes per transition, batch sampling time, and one update for scale
   bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--slow-references true]
-      [--only-default true] [--backend flex|ndarray] [--skip-reference true]
+      [--only-default true] [--backend NAME] [--reference-device cpu|cuda]
+      [--skip-reference true]
       one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
 fn main() -> Result<()> {
@@ -141,6 +143,7 @@ fn bench(args: &[String]) -> Result<()> {
                 "slow-references",
                 "only-default",
                 "backend",
+                "reference-device",
                 "skip-reference",
             ])?;
             let root = repo_root()?;
@@ -163,12 +166,14 @@ fn bench(args: &[String]) -> Result<()> {
                 slow_references: opts.get("slow-references") == Some("true"),
                 only_default: opts.get("only-default") == Some("true"),
                 backend: match opts.get("backend") {
-                    Some(b @ ("flex" | "ndarray")) => Some(b.to_string()),
-                    Some(other) => {
-                        bail!("--backend: `{other}` is not a CPU backend (flex, ndarray)")
-                    }
+                    Some(b) if available_backends().contains(&b) => Some(b.to_string()),
+                    Some(other) => bail!(
+                        "--backend: `{other}` is not a backend of this build ({})",
+                        available_backends().join(", ")
+                    ),
                     None => None,
                 },
+                reference_device: opts.get("reference-device").unwrap_or("cpu").to_string(),
                 skip_reference: opts.get("skip-reference") == Some("true"),
                 python: root.join(".venv/bin/python"),
                 root,
