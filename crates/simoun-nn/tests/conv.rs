@@ -3,26 +3,14 @@
 
 #![allow(deprecated)]
 
+mod common;
+
 use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
+use common::{assert_close, to_vec};
 use simoun_nn::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
-
-fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap()
-}
-
-fn assert_close(what: &str, got: &[f32], want: &[f32]) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= 1e-4 * scale,
-            "{what}[{i}]: {g} vs {w} (scale {scale})"
-        );
-    }
-}
 
 /// `(batch, c_in, h, w, c_out, kernel, stride)` as the encoder uses them, and odd ones.
 const CASES: [(usize, usize, usize, usize, usize, usize, usize); 5] = [

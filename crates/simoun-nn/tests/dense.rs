@@ -3,24 +3,12 @@
 
 #![allow(deprecated)]
 
+mod common;
+
 use burn::tensor::module::linear;
 use burn::tensor::{Device, Distribution, Tensor};
+use common::{assert_close, to_vec};
 use simoun_nn::dense::dense;
-
-fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap()
-}
-
-fn assert_close(what: &str, got: &[f32], want: &[f32]) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= 1e-4 * scale,
-            "{what}[{i}]: {g} vs {w} (scale {scale})"
-        );
-    }
-}
 
 /// `(rows, inputs, outputs)`: a head at DMControl size, a ragged split, a tiny layer.
 const CASES: [(usize, usize, usize); 3] = [(4, 39_200, 50), (3, 5_001, 7), (2, 3, 2)];

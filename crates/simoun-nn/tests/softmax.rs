@@ -3,13 +3,12 @@
 
 #![allow(deprecated)]
 
+mod common;
+
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Distribution, Tensor};
+use common::to_vec;
 use simoun_nn::softmax::softmax_last_dim;
-
-fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap()
-}
 
 #[test]
 fn values_and_gradients_equal_burns_softmax() {
