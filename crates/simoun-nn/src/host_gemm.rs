@@ -11,6 +11,33 @@ pub fn matmul(
     dst: &mut [f32],
     accumulate: bool,
     lhs: &[f32],
+    lhs_strides: (usize, usize),
+    rhs: &[f32],
+    rhs_strides: (usize, usize),
+    parallelism: Parallelism,
+) {
+    matmul_strided(
+        (m, n, k),
+        dst,
+        (n, 1),
+        accumulate,
+        lhs,
+        lhs_strides,
+        rhs,
+        rhs_strides,
+        parallelism,
+    );
+}
+
+/// [`matmul`] into a `dst` with its own `(row, col)` strides, so that a product can land
+/// on a strided view (a shifted image plane, one tap of a kernel) with no copy.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_strided(
+    (m, n, k): (usize, usize, usize),
+    dst: &mut [f32],
+    (dst_rs, dst_cs): (usize, usize),
+    accumulate: bool,
+    lhs: &[f32],
     (lhs_rs, lhs_cs): (usize, usize),
     rhs: &[f32],
     (rhs_rs, rhs_cs): (usize, usize),
@@ -19,10 +46,17 @@ pub fn matmul(
     if m == 0 || n == 0 {
         return;
     }
-    assert!(dst.len() >= m * n, "gemm destination too small");
+    assert!(
+        dst.len() > (m - 1) * dst_rs + (n - 1) * dst_cs,
+        "gemm destination too small"
+    );
     if k == 0 {
         if !accumulate {
-            dst[..m * n].fill(0.0);
+            for r in 0..m {
+                for c in 0..n {
+                    dst[r * dst_rs + c * dst_cs] = 0.0;
+                }
+            }
         }
         return;
     }
@@ -35,15 +69,16 @@ pub fn matmul(
         "gemm rhs too small"
     );
     // SAFETY: the asserts above keep every index the strides reach inside the slices, and
-    // `dst` is borrowed mutably, so it aliases neither operand.
+    // `dst` is borrowed mutably, so it aliases neither operand. Overlapping dst strides are
+    // not used by our callers (each (row, col) maps to its own element).
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
             dst.as_mut_ptr(),
-            1,
-            n as isize,
+            dst_cs as isize,
+            dst_rs as isize,
             accumulate,
             lhs.as_ptr(),
             lhs_cs as isize,

@@ -13,7 +13,11 @@ use common::{assert_close, to_vec};
 use simoun_nn::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
 
 /// `(batch, c_in, h, w, c_out, kernel, stride)` as the encoder uses them, and odd ones.
-const CASES: [(usize, usize, usize, usize, usize, usize, usize); 5] = [
+/// The two encoder-sized ones span several blocks of columns (`conv::host` works on
+/// 512 KB blocks of output rows).
+const CASES: [(usize, usize, usize, usize, usize, usize, usize); 7] = [
+    (2, 9, 84, 84, 32, 3, 2),
+    (1, 32, 43, 43, 4, 3, 1),
     (4, 9, 21, 21, 8, 3, 2),
     (3, 8, 12, 11, 8, 3, 1),
     (2, 6, 17, 19, 5, 3, 2),
@@ -32,7 +36,8 @@ fn check_gradients(device: Device, x_needs_grad: bool, rectify: bool) {
     for (b, c, h, w, o, k, s) in CASES {
         let x = Tensor::<4>::random([b, c, h, w], Distribution::Normal(0.0, 1.0), &device);
         let weight = Tensor::<4>::random([o, c, k, k], Distribution::Normal(0.0, 0.3), &device);
-        let bias = Tensor::<1>::random([o], Distribution::Normal(0.0, 1.0), &device);
+        // A small bias: both output signs occur even where a 1x1 kernel sees 3 inputs.
+        let bias = Tensor::<1>::random([o], Distribution::Normal(0.0, 0.1), &device);
         let ho = (h - k) / s + 1;
         let wo = (w - k) / s + 1;
         let r = Tensor::<4>::random([b, o, ho, wo], Distribution::Normal(0.0, 1.0), &device);
@@ -71,7 +76,10 @@ fn check_gradients(device: Device, x_needs_grad: bool, rectify: bool) {
         );
         if rectify {
             // Both signs occur, so the mask matters.
-            assert!(y_ref.contains(&0.0) && y_ref.iter().any(|v| *v > 0.0));
+            assert!(
+                y_ref.contains(&0.0) && y_ref.iter().any(|v| *v > 0.0),
+                "{case}"
+            );
         }
         assert_close(&format!("{case} y"), &y, &y_ref);
         assert_close(&format!("{case} dW"), &dw, &dw_ref);

@@ -110,24 +110,22 @@ impl<B: HostRead> Backward<B, 3> for HostConv2dBackward {
         let device = dy.device();
         let g = geometry(&x, &weight, stride, padding);
         let weight_shape = weight.shape().dims::<4>();
-        // The gradient before the ReLU, as a tensor so both gradients below read it alike.
-        let dy = match relu_output {
-            Some(y) => {
-                let masked = B::with_host(&y, |y| B::with_host(&dy, |dy| host::relu_grad(y, dy)));
-                from_host::<B, 4>(masked, y.shape().dims::<4>(), &device)
-            }
-            None => dy,
-        };
         if let Some(node) = node_x {
             let dx = B::with_host(&weight, |w| {
-                B::with_host(&dy, |dy| host::input_grad(&g, w, dy))
+                B::with_host(&dy, |dy| {
+                    with_optional_host::<B, _>(&relu_output, |y| host::input_grad(&g, w, dy, y))
+                })
             });
             let shape = [g.batch, g.c_in, g.h_in, g.w_in];
             grads.register::<B>(node.id, from_host::<B, 4>(dx, shape, &device));
         }
         if node_weight.is_some() || node_bias.is_some() {
             let (dw, db) = B::with_host(&x, |x| {
-                B::with_host(&dy, |dy| host::weight_and_bias_grad(&g, x, dy))
+                B::with_host(&dy, |dy| {
+                    with_optional_host::<B, _>(&relu_output, |y| {
+                        host::weight_and_bias_grad(&g, x, dy, y)
+                    })
+                })
             });
             if let Some(node) = node_weight {
                 grads.register::<B>(node.id, from_host::<B, 4>(dw, weight_shape, &device));
@@ -172,6 +170,17 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
             }
             OpsKind::UnTracked(prep) => prep.finish(y),
         }
+    }
+}
+
+/// Runs `f` on the host buffer of `tensor`, or on `None` when there is none.
+fn with_optional_host<B: HostRead, R>(
+    tensor: &Option<FloatTensor<B>>,
+    f: impl FnOnce(Option<&[f32]>) -> R,
+) -> R {
+    match tensor {
+        Some(t) => B::with_host(t, |buffer| f(Some(buffer))),
+        None => f(None),
     }
 }
 

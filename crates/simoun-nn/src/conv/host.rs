@@ -1,13 +1,20 @@
-//! The convolution on raw `f32` buffers: im2col plus a GEMM per image, images in parallel.
+//! The convolution on raw `f32` buffers, images in parallel: im2col + a GEMM, except the
+//! forward pass of stride-1 unpadded ones, shifted GEMMs on the image ([`super::shifted`]).
 //!
-//! Layout is NCHW for activations and `[out, in, k, k]` for weights, no padding (the
-//! encoder of Fig. A1 uses none). One image's columns are `[in * k * k, h_out * w_out]`,
-//! row-major, so the forward pass is `W [out, in k k] x cols`, the weight gradient is
-//! `dY x cols^T` summed over images, and the input gradient scatters `W^T x dY` back.
+//! Layout is NCHW for activations and `[out, in, k, k]` for weights. One image's columns
+//! are `[in * k * k, h_out * w_out]`, row-major, so the forward pass is `W [out, in k k] x
+//! cols`, the weight gradient is `dY x cols^T` summed over images, and the input gradient
+//! scatters `W^T x dY` back. A fused ReLU's backward masks the output gradient per image.
 
-use crate::host_gemm::{Parallelism, matmul};
+use super::shifted;
+use crate::host_gemm::{Parallelism, matmul, matmul_strided};
 use crate::host_tensor::zeros;
 use rayon::prelude::*;
+use std::ops::Range;
+
+/// Bytes of one block of the column matrix (see [`ConvGeometry::block_rows`]); tiny in
+/// the unit tests, so that their small images span several blocks too.
+const COLUMN_BLOCK_BYTES: usize = if cfg!(test) { 4096 } else { 512 * 1024 };
 
 /// Shapes of one valid (unpadded) square-kernel convolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,27 +71,75 @@ impl ConvGeometry {
         self.kernel == 1 && self.stride == 1 && self.padding == 0
     }
 
-    /// A per-thread buffer for one image's columns (empty when the image is its own).
+    /// Output rows per block of columns: the column matrix of a whole image (1.9 MB for
+    /// the encoder's 32-channel layers) does not stay in L2 next to the GEMM's packed copy
+    /// of it, so im2col, GEMM and col2im run block by block (512 KB blocks measured best
+    /// of 64 KB to whole images with the `conv_layers` example: weight gradient -13%) (all rows when pointwise: the
+    /// image is its own column matrix).
+    fn block_rows(&self) -> usize {
+        if self.is_pointwise() {
+            return self.h_out().max(1);
+        }
+        let row_bytes = self.patch() * self.w_out() * std::mem::size_of::<f32>();
+        (COLUMN_BLOCK_BYTES / row_bytes.max(1)).clamp(1, self.h_out().max(1))
+    }
+
+    /// The blocks of output rows, in order.
+    fn row_blocks(&self) -> impl Iterator<Item = Range<usize>> + use<> {
+        let (h_out, step) = (self.h_out(), self.block_rows());
+        (0..h_out)
+            .step_by(step)
+            .map(move |y| y..(y + step).min(h_out))
+    }
+
+    /// A per-thread buffer for one block of columns (empty when the image is its own).
     fn column_buffer(&self) -> Vec<f32> {
-        vec![
-            0.0f32;
-            if self.is_pointwise() {
-                0
-            } else {
-                self.patch() * self.positions()
-            }
-        ]
+        let len = if self.is_pointwise() {
+            0
+        } else {
+            self.patch() * self.block_rows() * self.w_out()
+        };
+        vec![0.0f32; len]
+    }
+
+    /// Image `index`'s part of a batch-sized output-shaped buffer.
+    fn output_of<'a>(&self, all: &'a [f32], index: usize) -> &'a [f32] {
+        &all[index * self.image_out()..][..self.image_out()]
     }
 }
 
-/// One image's column matrix: the image itself for a pointwise conv, else `buffer`
+/// The output gradient through a fused ReLU: `dy` itself without one, else `dy` masked
+/// by the sign of the rectified output `y`, written to `buffer`.
+fn rectified_grad<'a>(dy: &'a [f32], y: Option<&[f32]>, buffer: &'a mut Vec<f32>) -> &'a [f32] {
+    match y {
+        None => dy,
+        Some(y) => {
+            buffer.clear();
+            buffer.extend(
+                y.iter()
+                    .zip(dy)
+                    .map(|(y, g)| if *y <= 0.0 { 0.0 } else { *g }),
+            );
+            buffer
+        }
+    }
+}
+
+/// The column matrix `[patch, rows * w_out]` of one image's output rows `rows`: the image
+/// itself for a pointwise conv (whose only block is the whole image), else `buffer`
 /// filled by [`im2col`].
-fn columns<'a>(g: &ConvGeometry, image: &'a [f32], buffer: &'a mut [f32]) -> &'a [f32] {
+fn columns<'a>(
+    g: &ConvGeometry,
+    image: &'a [f32],
+    rows: Range<usize>,
+    buffer: &'a mut [f32],
+) -> &'a [f32] {
     if g.is_pointwise() {
         image
     } else {
-        im2col(g, image, buffer);
-        buffer
+        let len = g.patch() * rows.len() * g.w_out();
+        im2col(g, image, rows, &mut buffer[..len]);
+        &buffer[..len]
     }
 }
 
@@ -99,11 +154,11 @@ fn inside(out: usize, stride: usize, offset: usize, padding: usize, len: usize) 
     (lo.min(hi), hi)
 }
 
-/// Fills `cols` (`[patch, positions]`) with the patches of one image, zeros where a
-/// patch reaches into the padding.
-fn im2col(g: &ConvGeometry, image: &[f32], cols: &mut [f32]) {
+/// Fills `cols` (`[patch, rows * w_out]`) with the patches of one image's output rows
+/// `rows`, zeros where a patch reaches into the padding.
+fn im2col(g: &ConvGeometry, image: &[f32], rows: Range<usize>, cols: &mut [f32]) {
     let (k, s, p, h_out, w_out) = (g.kernel, g.stride, g.padding, g.h_out(), g.w_out());
-    let n = h_out * w_out;
+    let n = rows.len() * w_out;
     for c in 0..g.c_in {
         let plane = &image[c * g.h_in * g.w_in..(c + 1) * g.h_in * g.w_in];
         for i in 0..k {
@@ -111,8 +166,8 @@ fn im2col(g: &ConvGeometry, image: &[f32], cols: &mut [f32]) {
             for j in 0..k {
                 let (x_lo, x_hi) = inside(w_out, s, j, p, g.w_in);
                 let row = &mut cols[((c * k + i) * k + j) * n..][..n];
-                for oy in 0..h_out {
-                    let dst = &mut row[oy * w_out..(oy + 1) * w_out];
+                for oy in rows.clone() {
+                    let dst = &mut row[(oy - rows.start) * w_out..][..w_out];
                     if !(y_lo..y_hi).contains(&oy) {
                         dst.fill(0.0);
                         continue;
@@ -135,11 +190,11 @@ fn im2col(g: &ConvGeometry, image: &[f32], cols: &mut [f32]) {
     }
 }
 
-/// Adds the columns `cols` (`[patch, positions]`) back onto the image they came from
-/// (what fell on the padding is dropped).
-fn col2im_add(g: &ConvGeometry, cols: &[f32], image: &mut [f32]) {
+/// Adds the columns `cols` (`[patch, rows * w_out]`) of output rows `rows` back onto the
+/// image they came from (what fell on the padding is dropped).
+fn col2im_add(g: &ConvGeometry, cols: &[f32], rows: Range<usize>, image: &mut [f32]) {
     let (k, s, p, h_out, w_out) = (g.kernel, g.stride, g.padding, g.h_out(), g.w_out());
-    let n = h_out * w_out;
+    let n = rows.len() * w_out;
     for c in 0..g.c_in {
         let plane = &mut image[c * g.h_in * g.w_in..(c + 1) * g.h_in * g.w_in];
         for i in 0..k {
@@ -147,9 +202,10 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], image: &mut [f32]) {
             for j in 0..k {
                 let (x_lo, x_hi) = inside(w_out, s, j, p, g.w_in);
                 let row = &cols[((c * k + i) * k + j) * n..][..n];
-                for oy in y_lo..y_hi {
+                for oy in y_lo.max(rows.start)..y_hi.min(rows.end) {
                     let dst = &mut plane[(oy * s + i - p) * g.w_in..][..g.w_in];
-                    let src = &row[oy * w_out + x_lo..oy * w_out + x_hi];
+                    let at = (oy - rows.start) * w_out;
+                    let src = &row[at + x_lo..at + x_hi];
                     let x0 = x_lo * s + j - p;
                     if s == 1 {
                         for (d, v) in dst[x0..x0 + src.len()].iter_mut().zip(src) {
@@ -169,121 +225,167 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], image: &mut [f32]) {
 /// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
 /// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
 pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
-    let (patch, n) = (g.patch(), g.positions());
     let mut y = zeros(g.batch * g.image_out());
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))
         .for_each_init(
-            || g.column_buffer(),
-            |buffer, (out, image)| {
-                for (o, row) in out.chunks_mut(n).enumerate() {
-                    row.fill(bias[o]);
+            || {
+                if shifted::applies(g) {
+                    vec![0.0f32; shifted::scratch_len(g)]
+                } else {
+                    g.column_buffer()
                 }
-                let cols = columns(g, image, buffer);
-                matmul(
-                    (g.c_out, n, patch),
-                    out,
-                    true,
-                    weight,
-                    (patch, 1),
-                    cols,
-                    (n, 1),
-                    Parallelism::None,
-                );
-                if relu {
-                    // A select, not a branch: vectorised, and NaN stays NaN as in burn's relu.
-                    for v in out.iter_mut() {
-                        *v = if *v < 0.0 { 0.0 } else { *v };
-                    }
+            },
+            |scratch, (out, image)| {
+                if shifted::applies(g) {
+                    shifted::forward_image(g, image, weight, bias, relu, out, scratch);
+                } else {
+                    im2col_forward_image(g, image, weight, bias, relu, out, scratch);
                 }
             },
         );
     y
 }
 
-/// The gradient through a ReLU from its output `y`: `dy` where `y > 0`, else 0.
-pub fn relu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
-    assert_eq!(y.len(), dy.len(), "relu_grad: output and gradient lengths");
-    y.par_iter()
-        .zip(dy.par_iter())
-        .map(|(y, g)| if *y <= 0.0 { 0.0 } else { *g })
-        .collect()
+/// One image's output by im2col + GEMM (see [`forward`]).
+fn im2col_forward_image(
+    g: &ConvGeometry,
+    image: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    relu: bool,
+    out: &mut [f32],
+    buffer: &mut [f32],
+) {
+    let (patch, n) = (g.patch(), g.positions());
+    for (o, row) in out.chunks_mut(n).enumerate() {
+        row.fill(bias[o]);
+    }
+    for rows in g.row_blocks() {
+        let start = rows.start * g.w_out();
+        let cols = columns(g, image, rows.clone(), buffer);
+        matmul_strided(
+            (g.c_out, rows.len() * g.w_out(), patch),
+            &mut out[start..],
+            (n, 1),
+            true,
+            weight,
+            (patch, 1),
+            cols,
+            (rows.len() * g.w_out(), 1),
+            Parallelism::None,
+        );
+    }
+    if relu {
+        // A select, not a branch: vectorised, and NaN stays NaN as in burn's relu.
+        for v in out.iter_mut() {
+            *v = if *v < 0.0 { 0.0 } else { *v };
+        }
+    }
 }
 
-/// The gradient of the loss with respect to `x`, given the output gradient `dy`.
-pub fn input_grad(g: &ConvGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
+/// The gradient of the loss with respect to `x`, given the output gradient `dy` (and,
+/// when the ReLU was fused, the rectified output `relu_output`, whose sign masks `dy`).
+pub fn input_grad(
+    g: &ConvGeometry,
+    weight: &[f32],
+    dy: &[f32],
+    relu_output: Option<&[f32]>,
+) -> Vec<f32> {
     let (patch, n) = (g.patch(), g.positions());
     let mut dx = zeros(g.batch * g.image_in());
     dx.par_chunks_mut(g.image_in())
         .zip(dy.par_chunks(g.image_out()))
+        .enumerate()
         .for_each_init(
-            || g.column_buffer(),
-            |cols, (image, grad)| {
-                // W^T [patch, c_out] x dY [c_out, n]
-                if g.is_pointwise() {
+            || (g.column_buffer(), Vec::new()),
+            |(scratch, masked), (index, (image, grad))| {
+                let y = relu_output.map(|y| g.output_of(y, index));
+                let grad = rectified_grad(grad, y, masked);
+                for rows in g.row_blocks() {
+                    let len = rows.len() * g.w_out();
+                    // W^T [patch, c_out] x dY [c_out, len]
+                    let dst = if g.is_pointwise() {
+                        &mut image[..]
+                    } else {
+                        &mut scratch[..patch * len]
+                    };
                     matmul(
-                        (patch, n, g.c_out),
-                        image,
+                        (patch, len, g.c_out),
+                        dst,
                         false,
                         weight,
                         (1, patch),
-                        grad,
+                        &grad[rows.start * g.w_out()..],
                         (n, 1),
                         Parallelism::None,
                     );
-                } else {
-                    matmul(
-                        (patch, n, g.c_out),
-                        cols,
-                        false,
-                        weight,
-                        (1, patch),
-                        grad,
-                        (n, 1),
-                        Parallelism::None,
-                    );
-                    col2im_add(g, cols, image);
+                    if !g.is_pointwise() {
+                        col2im_add(g, &scratch[..patch * len], rows, image);
+                    }
                 }
             },
         );
     dx
 }
 
-/// The gradients with respect to the weight (`[c_out, c_in, k, k]`) and the bias.
-pub fn weight_and_bias_grad(g: &ConvGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32>, Vec<f32>) {
+/// Adds the sum of each `len`-long row of `rows` to the matching entry of `sums`.
+fn add_row_sums(sums: &mut [f32], rows: &[f32], len: usize) {
+    for (s, row) in sums.iter_mut().zip(rows.chunks(len)) {
+        *s += row.iter().sum::<f32>();
+    }
+}
+
+/// The gradients with respect to the weight (`[c_out, c_in, k, k]`) and the bias, given
+/// the input `x`, the output gradient `dy` and, when the ReLU was fused, the rectified
+/// output `relu_output`.
+pub fn weight_and_bias_grad(
+    g: &ConvGeometry,
+    x: &[f32],
+    dy: &[f32],
+    relu_output: Option<&[f32]>,
+) -> (Vec<f32>, Vec<f32>) {
     let (patch, n) = (g.patch(), g.positions());
     let zero = || {
         (
             vec![0.0f32; g.c_out * patch],
             vec![0.0f32; g.c_out],
-            g.column_buffer(),
+            (g.column_buffer(), Vec::new()),
         )
     };
     let (dw, db, _) = x
         .par_chunks(g.image_in())
         .zip(dy.par_chunks(g.image_out()))
-        .fold(zero, |(mut dw, mut db, mut cols), (image, grad)| {
-            let cols_ref = columns(g, image, &mut cols);
-            // dY [c_out, n] x cols^T [n, patch]
-            matmul(
-                (g.c_out, patch, n),
-                &mut dw,
-                true,
-                grad,
-                (n, 1),
-                cols_ref,
-                (1, n),
-                Parallelism::None,
-            );
-            for (b, row) in db.iter_mut().zip(grad.chunks(n)) {
-                *b += row.iter().sum::<f32>();
-            }
-            (dw, db, cols)
-        })
-        .reduce(zero, |(mut dw, mut db, cols), (dw2, db2, _)| {
+        .enumerate()
+        .fold(
+            zero,
+            |(mut dw, mut db, (mut scratch, mut masked)), (index, (image, grad))| {
+                let y = relu_output.map(|y| g.output_of(y, index));
+                let grad = rectified_grad(grad, y, &mut masked);
+                for rows in g.row_blocks() {
+                    let len = rows.len() * g.w_out();
+                    let at = rows.start * g.w_out();
+                    let cols = columns(g, image, rows, &mut scratch);
+                    // dY [c_out, len] x cols^T [len, patch]
+                    matmul(
+                        (g.c_out, patch, len),
+                        &mut dw,
+                        true,
+                        &grad[at..],
+                        (n, 1),
+                        cols,
+                        (1, len),
+                        Parallelism::None,
+                    );
+                }
+                add_row_sums(&mut db, grad, n);
+                (dw, db, (scratch, masked))
+            },
+        )
+        .reduce(zero, |(mut dw, mut db, scratch), (dw2, db2, _)| {
             dw.iter_mut().zip(&dw2).for_each(|(a, b)| *a += b);
             db.iter_mut().zip(&db2).for_each(|(a, b)| *a += b);
-            (dw, db, cols)
+            (dw, db, scratch)
         });
     (dw, db)
 }
@@ -291,6 +393,12 @@ pub fn weight_and_bias_grad(g: &ConvGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ReLU's backward on its own: `dy` where the output is positive.
+    fn relu_grad(y: &[f32], dy: &[f32]) -> Vec<f32> {
+        let mut out = Vec::new();
+        rectified_grad(dy, Some(y), &mut out).to_vec()
+    }
 
     /// The convolution straight from its definition.
     fn naive(g: &ConvGeometry, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
@@ -348,6 +456,10 @@ mod tests {
             g(2, 2, 9, 8, 3, 3, 2, 1),
             g(1, 2, 5, 6, 2, 3, 1, 2),
             g(1, 3, 4, 4, 2, 1, 1, 1),
+            // Shifted GEMMs (stride 1, unpadded): 5x5, one output row, one output column.
+            g(2, 3, 9, 8, 4, 5, 1, 0),
+            g(2, 2, 3, 6, 3, 3, 1, 0),
+            g(1, 2, 7, 3, 2, 3, 1, 0),
         ]
     }
 
@@ -394,8 +506,8 @@ mod tests {
                     .map(|(y, r)| f64::from(*y) * f64::from(*r))
                     .sum()
             };
-            let dx = input_grad(&g, &w, &r);
-            let (dw, db) = weight_and_bias_grad(&g, &x, &r);
+            let dx = input_grad(&g, &w, &r, None);
+            let (dw, db) = weight_and_bias_grad(&g, &x, &r, None);
             let eps = 0.5f32;
             let check = |analytic: &[f32], which: usize| {
                 for idx in (0..analytic.len()).step_by(7) {
@@ -418,6 +530,34 @@ mod tests {
             check(&dx, 0);
             check(&dw, 1);
             check(&db, 2);
+        }
+    }
+
+    /// With the ReLU fused, both gradients are those of the masked output gradient.
+    #[test]
+    fn fused_relu_gradients_equal_the_masked_gradients() {
+        for g in geometries() {
+            let x = values(g.batch * g.image_in(), 8);
+            let w = values(g.c_out * g.patch(), 9);
+            let b = values(g.c_out, 10);
+            let dy = values(g.batch * g.image_out(), 11);
+            let y = forward(&g, &x, &w, &b, true);
+            assert!(y.contains(&0.0), "{g:?}: needs rectified outputs");
+            let masked = relu_grad(&y, &dy);
+            let close = |a: &[f32], e: &[f32], what: &str| {
+                for (a, e) in a.iter().zip(e) {
+                    assert!((a - e).abs() < 1e-4, "{g:?} {what}: {a} vs {e}");
+                }
+            };
+            close(
+                &input_grad(&g, &w, &dy, Some(&y)),
+                &input_grad(&g, &w, &masked, None),
+                "input",
+            );
+            let (dw, db) = weight_and_bias_grad(&g, &x, &dy, Some(&y));
+            let (dw_m, db_m) = weight_and_bias_grad(&g, &x, &masked, None);
+            close(&dw, &dw_m, "weight");
+            close(&db, &db_m, "bias");
         }
     }
 }

@@ -8,6 +8,7 @@
 pub mod extension;
 pub mod host;
 mod layer;
+mod shifted;
 
 pub use extension::HostConvOps;
 pub use layer::ValidConv2d;
