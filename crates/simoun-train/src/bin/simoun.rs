@@ -31,11 +31,17 @@ commands:
 fn main() -> Result<()> {
     simoun_train::allocator::keep_freed_memory();
     let args: Vec<String> = std::env::args().skip(1).collect();
+    // `--help` anywhere (`simoun train --help`, `cargo xtask bench update --help`) is a
+    // request for the usage, not an option missing its value.
+    if args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return Ok(());
+    }
     match args.first().map(String::as_str) {
         Some("bench") => bench(&args[1..]),
         Some("train") => train(&args[1..]),
         Some("eval") => eval(&args[1..]),
-        Some("-h" | "--help") | None => {
+        None => {
             println!("{USAGE}");
             Ok(())
         }
