@@ -5,7 +5,7 @@
 //! `(i, j)` of the kernel reads the input planes shifted by `i * w_in + j`: a plain strided
 //! matrix `[c_in, len]` the GEMM takes in place. Summing the `k * k` products gives the wide
 //! output, whose last `k - 1` columns per row are discarded. This removes the column matrix
-//! (`k * k` copies of the image): 8-14% faster than im2col on the encoder's layers
+//! (`k * k` copies of the image): 13-16% faster than im2col on the encoder's layers
 //! (`cargo run --release -p simoun-nn --example conv_layers`). The gradients keep im2col:
 //! done the same way (nine accumulating GEMMs onto shifted, unaligned planes, and nine
 //! 32x32 weight products) they measured 20-30% slower.
@@ -25,7 +25,7 @@ pub(super) fn wide_len(g: &ConvGeometry) -> usize {
     (g.h_out() - 1) * g.w_in + g.w_out()
 }
 
-/// Scratch one image needs: its wide output (or wide output gradient).
+/// Scratch one image needs: its wide output.
 pub(super) fn scratch_len(g: &ConvGeometry) -> usize {
     g.c_out * wide_len(g)
 }
