@@ -73,9 +73,9 @@ impl ConvGeometry {
 
     /// Output rows per block of columns: the column matrix of a whole image (1.9 MB for
     /// the encoder's 32-channel layers) does not stay in L2 next to the GEMM's packed copy
-    /// of it, so im2col, GEMM and col2im run block by block (512 KB blocks measured best
-    /// of 64 KB to whole images with the `conv_layers` example: weight gradient -13%) (all rows when pointwise: the
-    /// image is its own column matrix).
+    /// of it, so im2col, GEMM and col2im run block by block: 512 KB blocks measured best
+    /// of 64 KB to whole images with the `conv_layers` example (weight gradient -13%).
+    /// A pointwise conv has one block of all rows: the image is its own column matrix.
     fn block_rows(&self) -> usize {
         if self.is_pointwise() {
             return self.h_out().max(1);
@@ -106,6 +106,12 @@ impl ConvGeometry {
     fn output_of<'a>(&self, all: &'a [f32], index: usize) -> &'a [f32] {
         &all[index * self.image_out()..][..self.image_out()]
     }
+}
+
+/// The fused ReLU: a select, not a branch, so loops over it vectorise, and NaN stays NaN
+/// as in burn's relu.
+pub(super) fn relu(v: f32) -> f32 {
+    if v < 0.0 { 0.0 } else { v }
 }
 
 /// The output gradient through a fused ReLU: `dy` itself without one, else `dy` masked
@@ -225,19 +231,20 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], rows: Range<usize>, image: &mut [f
 /// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
 /// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
 pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
+    let shifted_gemms = shifted::applies(g);
     let mut y = zeros(g.batch * g.image_out());
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))
         .for_each_init(
             || {
-                if shifted::applies(g) {
+                if shifted_gemms {
                     vec![0.0f32; shifted::scratch_len(g)]
                 } else {
                     g.column_buffer()
                 }
             },
             |scratch, (out, image)| {
-                if shifted::applies(g) {
+                if shifted_gemms {
                     shifted::forward_image(g, image, weight, bias, relu, out, scratch);
                 } else {
                     im2col_forward_image(g, image, weight, bias, relu, out, scratch);
@@ -277,9 +284,8 @@ fn im2col_forward_image(
         );
     }
     if relu {
-        // A select, not a branch: vectorised, and NaN stays NaN as in burn's relu.
         for v in out.iter_mut() {
-            *v = if *v < 0.0 { 0.0 } else { *v };
+            *v = self::relu(*v);
         }
     }
 }

@@ -10,7 +10,7 @@
 //! done the same way (nine accumulating GEMMs onto shifted, unaligned planes, and nine
 //! 32x32 weight products) they measured 20-30% slower.
 
-use super::host::ConvGeometry;
+use super::host::{self, ConvGeometry};
 use crate::host_gemm::{Parallelism, matmul_strided};
 
 /// Whether `g` runs as shifted GEMMs (stride 1, no padding; a 1x1 kernel needs no shift
@@ -71,7 +71,7 @@ pub(super) fn forward_image(
         for (dst, src) in dst.chunks_mut(w_out).zip(src.chunks(g.w_in)) {
             if relu {
                 for (d, s) in dst.iter_mut().zip(src) {
-                    *d = if *s < 0.0 { 0.0 } else { *s };
+                    *d = host::relu(*s);
                 }
             } else {
                 dst.copy_from_slice(&src[..w_out]);
