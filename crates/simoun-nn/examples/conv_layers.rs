@@ -3,9 +3,11 @@
 //! milliseconds and GFLOP/s per pass, so a change to `simoun_nn::conv::host` can be
 //! judged on its own before `cargo xtask bench update` judges the whole update.
 //!
-//! `cargo run --release -p simoun-nn --example conv_layers -- [batch] [repeats]`
+//! `cargo run --release -p simoun-nn --example conv_layers -- [batch] [repeats] [gemm]`
+//! (`gemm`: the GEMM paths only, the direct AVX-512 kernels switched off).
 
 use simoun_nn::conv::host::{self, ConvGeometry};
+use simoun_nn::conv::{direct_kernels_available, set_direct_kernels};
 use std::time::Instant;
 
 fn values(len: usize) -> Vec<f32> {
@@ -37,6 +39,9 @@ fn main() {
     let repeats: usize = args
         .next()
         .map_or(5, |a| a.parse().expect("repeats: an integer"));
+    if args.next().as_deref() == Some("gemm") {
+        set_direct_kernels(false);
+    }
     let layers = [
         (3, 84, 2),
         (6, 84, 2),
@@ -45,7 +50,14 @@ fn main() {
         (32, 39, 1),
         (32, 37, 1),
     ];
-    println!("host conv, batch {batch}, best of {repeats}");
+    println!(
+        "host conv, batch {batch}, best of {repeats}, direct kernels {}",
+        if direct_kernels_available() {
+            "on"
+        } else {
+            "off"
+        }
+    );
     println!("  layer                 pass          ms   GFLOP/s");
     let mut total = 0.0;
     for (c_in, size, stride) in layers {

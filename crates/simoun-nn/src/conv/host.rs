@@ -6,7 +6,7 @@
 //! cols`, the weight gradient is `dY x cols^T` summed over images, and the input gradient
 //! scatters `W^T x dY` back. A fused ReLU's backward masks the output gradient per image.
 
-use super::shifted;
+use super::{direct, shifted};
 use crate::host_gemm::{Parallelism, matmul, matmul_strided};
 use crate::host_tensor::zeros;
 use rayon::prelude::*;
@@ -114,6 +114,15 @@ pub(super) fn relu(v: f32) -> f32 {
     if v < 0.0 { 0.0 } else { v }
 }
 
+/// The fused ReLU's backward for one element: the gradient `g` where the rectified output
+/// `y` is positive (or NaN), else 0. A bit mask, not a select: the select compiled to a
+/// branch per element, a fifth of a weight gradient's time.
+pub(super) fn relu_backward(y: f32, g: f32) -> f32 {
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN keeps the gradient, as in burn
+    let keep = u32::from(!(y <= 0.0)).wrapping_neg();
+    f32::from_bits(g.to_bits() & keep)
+}
+
 /// The output gradient through a fused ReLU: `dy` itself without one, else `dy` masked
 /// by the sign of the rectified output `y`, written to `buffer`.
 fn rectified_grad<'a>(dy: &'a [f32], y: Option<&[f32]>, buffer: &'a mut Vec<f32>) -> &'a [f32] {
@@ -121,11 +130,7 @@ fn rectified_grad<'a>(dy: &'a [f32], y: Option<&[f32]>, buffer: &'a mut Vec<f32>
         None => dy,
         Some(y) => {
             buffer.clear();
-            buffer.extend(
-                y.iter()
-                    .zip(dy)
-                    .map(|(y, g)| if *y <= 0.0 { 0.0 } else { *g }),
-            );
+            buffer.extend(y.iter().zip(dy).map(|(y, g)| relu_backward(*y, *g)));
             buffer
         }
     }
@@ -231,8 +236,18 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], rows: Range<usize>, image: &mut [f
 /// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
 /// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
 pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
-    let shifted_gemms = shifted::applies(g);
     let mut y = zeros(g.batch * g.image_out());
+    if direct::applies(g) {
+        let direct = direct::Forward::new(g, weight);
+        y.par_chunks_mut(g.image_out())
+            .zip(x.par_chunks(g.image_in()))
+            .for_each_init(
+                || vec![0.0f32; direct.scratch_len(g)],
+                |scratch, (out, image)| direct.image(g, image, bias, relu, out, scratch),
+            );
+        return y;
+    }
+    let shifted_gemms = shifted::applies(g);
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))
         .for_each_init(
@@ -338,8 +353,21 @@ pub fn input_grad(
 /// Adds the sum of each `len`-long row of `rows` to the matching entry of `sums`.
 fn add_row_sums(sums: &mut [f32], rows: &[f32], len: usize) {
     for (s, row) in sums.iter_mut().zip(rows.chunks(len)) {
-        *s += row.iter().sum::<f32>();
+        *s += sum(row);
     }
+}
+
+/// The sum of `values` in 16 interleaved partial sums: a plain `iter().sum()` must add in
+/// order, one add latency per element (it was a fifth of a bias gradient's time).
+pub(super) fn sum(values: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 16];
+    let mut chunks = values.chunks_exact(16);
+    for chunk in &mut chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *l += v;
+        }
+    }
+    lanes.iter().sum::<f32>() + chunks.remainder().iter().sum::<f32>()
 }
 
 /// The gradients with respect to the weight (`[c_out, c_in, k, k]`) and the bias, given
@@ -351,6 +379,9 @@ pub fn weight_and_bias_grad(
     dy: &[f32],
     relu_output: Option<&[f32]>,
 ) -> (Vec<f32>, Vec<f32>) {
+    if direct::applies(g) {
+        return direct_weight_and_bias_grad(g, x, dy, relu_output);
+    }
     let (patch, n) = (g.patch(), g.positions());
     let zero = || {
         (
@@ -388,12 +419,55 @@ pub fn weight_and_bias_grad(
                 (dw, db, (scratch, masked))
             },
         )
-        .reduce(zero, |(mut dw, mut db, scratch), (dw2, db2, _)| {
-            dw.iter_mut().zip(&dw2).for_each(|(a, b)| *a += b);
-            db.iter_mut().zip(&db2).for_each(|(a, b)| *a += b);
-            (dw, db, scratch)
-        });
+        .reduce(zero, add_sums);
     (dw, db)
+}
+
+/// [`weight_and_bias_grad`] by the direct kernel: per-thread sums over its images, then
+/// added up.
+fn direct_weight_and_bias_grad(
+    g: &ConvGeometry,
+    x: &[f32],
+    dy: &[f32],
+    relu_output: Option<&[f32]>,
+) -> (Vec<f32>, Vec<f32>) {
+    let direct = direct::WeightGrad::new(g);
+    let zero = || {
+        (
+            vec![0.0f32; direct.sums_len(g)],
+            vec![0.0f32; g.c_out],
+            vec![0.0f32; direct.scratch_len(g)],
+        )
+    };
+    let (dw, db, ()) = x
+        .par_chunks(g.image_in())
+        .zip(dy.par_chunks(g.image_out()))
+        .enumerate()
+        .with_min_len(g.batch.div_ceil(rayon::current_num_threads()))
+        .fold(
+            zero,
+            |(mut sums, mut db, mut scratch), (index, (image, grad))| {
+                let y = relu_output.map(|y| g.output_of(y, index));
+                direct.image(g, image, grad, y, &mut sums, &mut db, &mut scratch);
+                (sums, db, scratch)
+            },
+        )
+        .map(|(sums, db, _)| (direct.finish(&sums), db, ()))
+        .reduce(
+            || (vec![0.0; g.c_out * g.patch()], vec![0.0; g.c_out], ()),
+            add_sums,
+        );
+    (dw, db)
+}
+
+/// Adds two per-thread partial gradients (the first's scratch is kept).
+fn add_sums<S>(
+    (mut dw, mut db, scratch): (Vec<f32>, Vec<f32>, S),
+    (dw2, db2, _): (Vec<f32>, Vec<f32>, S),
+) -> (Vec<f32>, Vec<f32>, S) {
+    dw.iter_mut().zip(&dw2).for_each(|(a, b)| *a += b);
+    db.iter_mut().zip(&db2).for_each(|(a, b)| *a += b);
+    (dw, db, scratch)
 }
 
 #[cfg(test)]

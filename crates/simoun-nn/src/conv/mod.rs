@@ -5,11 +5,13 @@
 //! ([`extension`]); elsewhere (GPU backends, libtorch) burn's own `conv2d` runs. Both give
 //! the same numbers within float rounding (tests/conv.rs).
 
+mod direct;
 pub mod extension;
 pub mod host;
 mod layer;
 mod shifted;
 
+pub use direct::{direct_kernels_available, set_direct_kernels};
 pub use extension::HostConvOps;
 pub use layer::ValidConv2d;
 

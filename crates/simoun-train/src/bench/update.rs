@@ -11,7 +11,9 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Distribution, Tensor};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use simoun_nn::conv::{ConvImplementation, set_conv_implementation};
+use simoun_nn::conv::{
+    ConvImplementation, direct_kernels_available, set_conv_implementation, set_direct_kernels,
+};
 use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig};
 use simoun_replay::{ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, AgentConfig};
@@ -56,6 +58,8 @@ struct Variant {
     name: &'static str,
     backend: &'static str,
     conv: ConvImplementation,
+    /// The host conv's direct AVX-512 kernels where the CPU has them (else GEMMs only).
+    direct: bool,
 }
 
 impl Variant {
@@ -71,23 +75,39 @@ fn variants(slow_references: bool) -> Vec<Variant> {
             name: "flex, host conv (default)",
             backend: "flex",
             conv: ConvImplementation::Auto,
+            direct: true,
         },
         Variant {
             name: "flex, burn conv",
             backend: "flex",
             conv: ConvImplementation::Burn,
+            direct: true,
         },
         Variant {
             name: "ndarray, host conv",
             backend: "ndarray",
             conv: ConvImplementation::Auto,
+            direct: true,
         },
     ];
+    // What the direct kernels gain, on CPUs that have them.
+    if direct_kernels_available() {
+        v.insert(
+            1,
+            Variant {
+                name: "flex, host conv, GEMMs only",
+                backend: "flex",
+                conv: ConvImplementation::Auto,
+                direct: false,
+            },
+        );
+    }
     if slow_references {
         v.push(Variant {
             name: "ndarray, burn conv",
             backend: "ndarray",
             conv: ConvImplementation::Burn,
+            direct: true,
         });
     }
     // GPU builds: burn's own ops there (our host ops serve only the CPU backends).
@@ -96,12 +116,14 @@ fn variants(slow_references: bool) -> Vec<Variant> {
         name: "wgpu",
         backend: "wgpu",
         conv: ConvImplementation::Auto,
+        direct: true,
     });
     #[cfg(feature = "cuda")]
     v.push(Variant {
         name: "cuda",
         backend: "cuda",
         conv: ConvImplementation::Auto,
+        direct: true,
     });
     v
 }
@@ -268,6 +290,7 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
         }
         for variant in all {
             set_conv_implementation(variant.conv);
+            set_direct_kernels(variant.direct);
             let device = variant.device()?;
             let ms = if key == "encoder" {
                 time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
@@ -286,6 +309,7 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
             );
         }
         set_conv_implementation(ConvImplementation::Auto);
+        set_direct_kernels(true);
         for (name, t) in [
             ("PyTorch (reference, defaults)", torch),
             ("PyTorch (reference, our malloc)", torch_tuned),

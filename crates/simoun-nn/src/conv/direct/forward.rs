@@ -1,0 +1,201 @@
+//! The direct forward pass: 48 positions x 8 output channels per register tile.
+
+use super::{ConvGeometry, LANES, OC_TILE, Plan, cpu_has_avx512};
+
+/// Vectors of positions per full register tile (3 x 8 = 24 accumulators of the 32
+/// vector registers, the rest for the input vectors).
+const POSITION_VECTORS: usize = 3;
+
+/// The weight `[c_out, taps]` regrouped as `[c_out / 8, taps, 8]`: a tile's eight
+/// per-channel values of one tap are adjacent.
+fn pack(weight: &[f32], c_out: usize) -> Vec<f32> {
+    let taps = weight.len() / c_out;
+    let mut packed = vec![0.0f32; weight.len()];
+    for (o, row) in weight.chunks(taps).enumerate() {
+        let (tile, lane) = (o / OC_TILE, o % OC_TILE);
+        for (t, w) in row.iter().enumerate() {
+            packed[(tile * taps + t) * OC_TILE + lane] = *w;
+        }
+    }
+    packed
+}
+
+/// A forward convolution prepared once per call and run image by image.
+pub(in crate::conv) struct Forward {
+    plan: Plan,
+    packed: Vec<f32>,
+}
+
+impl Forward {
+    /// Prepares `g` (which [`super::applies`] accepted).
+    pub(in crate::conv) fn new(g: &ConvGeometry, weight: &[f32]) -> Self {
+        Self {
+            plan: Plan::new(g),
+            packed: pack(weight, g.c_out),
+        }
+    }
+
+    /// Scratch one image needs: phase planes and the wide output.
+    pub(in crate::conv) fn scratch_len(&self, g: &ConvGeometry) -> usize {
+        self.plan.phase_len(g) + g.c_out * self.plan.wide_len
+    }
+
+    /// One image's output `[c_out, h_out, w_out]`, bias added, rectified when `relu`.
+    pub(in crate::conv) fn image(
+        &self,
+        g: &ConvGeometry,
+        image: &[f32],
+        bias: &[f32],
+        relu: bool,
+        out: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        let (phases, wide) = scratch.split_at_mut(self.plan.phase_len(g));
+        let planes = self.plan.planes(g, image, phases);
+        let wide = &mut wide[..g.c_out * self.plan.wide_len];
+        // Checked by `super::applies`; the kernel runs only here.
+        assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has AVX-512F (asserted just above).
+        unsafe {
+            avx512::image(&self.plan, planes, &self.packed, bias, relu, wide);
+        }
+        self.plan.compact(g, wide, out);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{LANES, OC_TILE, POSITION_VECTORS, Plan};
+    use std::arch::x86_64::{
+        __m512, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_max_ps, _mm512_set1_ps, _mm512_setzero_ps,
+        _mm512_storeu_ps,
+    };
+
+    /// All tiles of one image: `planes` as `plan` lays them out, `packed` from
+    /// [`super::pack`], the wide output `[c_out, wide_len]` into `wide`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn image(
+        plan: &Plan,
+        planes: &[f32],
+        packed: &[f32],
+        bias: &[f32],
+        relu: bool,
+        wide: &mut [f32],
+    ) {
+        let (len, taps) = (plan.wide_len, plan.offsets.len());
+        let c_out = bias.len();
+        // Every read of a tile (positions below `len`) stays inside `planes`, every
+        // store inside `wide`: the unchecked loads below rely on these.
+        assert!(plan.reads_fit(planes));
+        assert!(wide.len() >= c_out * len && packed.len() == c_out * taps);
+        assert!(c_out.is_multiple_of(OC_TILE));
+        let full = POSITION_VECTORS * LANES;
+        let mut q = 0;
+        while q + full <= len {
+            for tile in 0..c_out / OC_TILE {
+                self::tile::<POSITION_VECTORS>(plan, planes, packed, bias, relu, wide, q, tile);
+            }
+            q += full;
+        }
+        // The rest in single vectors, the last moved back to end at `len` (it recomputes
+        // a few positions, identically).
+        while q < len {
+            let at = q.min(len - LANES);
+            for tile in 0..c_out / OC_TILE {
+                self::tile::<1>(plan, planes, packed, bias, relu, wide, at, tile);
+            }
+            q += LANES;
+        }
+    }
+
+    /// Output channels `8 tile..8 tile + 8` at positions `q..q + 16 V`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn tile<const V: usize>(
+        plan: &Plan,
+        planes: &[f32],
+        packed: &[f32],
+        bias: &[f32],
+        relu: bool,
+        wide: &mut [f32],
+        q: usize,
+        tile: usize,
+    ) {
+        let (len, taps) = (plan.wide_len, plan.offsets.len());
+        let weights = &packed[tile * taps * OC_TILE..][..taps * OC_TILE];
+        let mut acc = [[_mm512_setzero_ps(); V]; OC_TILE];
+        for (o, row) in acc.iter_mut().enumerate() {
+            *row = [_mm512_set1_ps(bias[tile * OC_TILE + o]); V];
+        }
+        let base = planes.as_ptr();
+        for (offset, w) in plan.offsets.iter().zip(weights.chunks_exact(OC_TILE)) {
+            let mut x = [_mm512_setzero_ps(); V];
+            for (v, x) in x.iter_mut().enumerate() {
+                // SAFETY: q + 16 V <= len and offset + len <= planes.len() (see `image`).
+                *x = unsafe { _mm512_loadu_ps(base.add(q + offset + v * LANES)) };
+            }
+            for (row, w) in acc.iter_mut().zip(w) {
+                let w = _mm512_set1_ps(*w);
+                for (a, x) in row.iter_mut().zip(&x) {
+                    *a = _mm512_fmadd_ps(*x, w, *a);
+                }
+            }
+        }
+        let zero = _mm512_setzero_ps();
+        for (o, row) in acc.iter().enumerate() {
+            let channel = &mut wide[(tile * OC_TILE + o) * len..][..len];
+            let dst = &mut channel[q..q + V * LANES];
+            for (v, a) in row.iter().enumerate() {
+                // max(0, a): negatives to 0, NaN kept, as `host::relu`.
+                let value: __m512 = if relu { _mm512_max_ps(zero, *a) } else { *a };
+                // SAFETY: `dst` holds 16 V floats.
+                unsafe { _mm512_storeu_ps(dst.as_mut_ptr().add(v * LANES), value) };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::fixtures::{cases, close, naive, values};
+    use super::*;
+
+    #[test]
+    fn forward_matches_the_definition() {
+        if !cpu_has_avx512() {
+            eprintln!("no AVX-512 on this CPU: the direct kernels do not run here");
+            return;
+        }
+        for g in cases() {
+            assert!(
+                super::super::shape_fits(&g),
+                "{g:?} should take the direct kernel"
+            );
+            let x = values(g.batch * g.c_in * g.h_in * g.w_in, 1);
+            let w = values(g.c_out * g.c_in * g.kernel * g.kernel, 2);
+            let b = values(g.c_out, 3);
+            let want = naive(&g, &x, &w, &b);
+            assert!(want.iter().any(|v| *v < 0.0) && want.iter().any(|v| *v > 0.0));
+            let forward = Forward::new(&g, &w);
+            let mut scratch = vec![f32::NAN; forward.scratch_len(&g)];
+            let image_out = g.c_out * g.h_out() * g.w_out();
+            for relu in [false, true] {
+                let mut got = vec![f32::NAN; g.batch * image_out];
+                for (out, image) in got
+                    .chunks_mut(image_out)
+                    .zip(x.chunks(g.c_in * g.h_in * g.w_in))
+                {
+                    forward.image(&g, image, &b, relu, out, &mut scratch);
+                }
+                let want: Vec<f32> = if relu {
+                    want.iter().map(|v| v.max(0.0)).collect()
+                } else {
+                    want.clone()
+                };
+                close(&got, &want, &format!("{g:?} relu {relu}"));
+            }
+        }
+    }
+}
