@@ -109,19 +109,8 @@ impl DualPathEncoder {
     /// motion path reads `raw` (never augmented), the appearance path `augmented` (pass
     /// `raw` again for no augmentation).
     pub fn forward(&self, raw: Tensor<5>, augmented: Tensor<5>) -> EncoderOutput {
-        let [b, k, c, h, w] = raw.dims();
-        assert_eq!(
-            k, self.frames,
-            "expected stacks of {} frames, got {k}",
-            self.frames
-        );
-        let residuals = (raw.clone().narrow(1, 1, k - 1) - raw.narrow(1, 0, k - 1)).reshape([
-            b,
-            (k - 1) * c,
-            h,
-            w,
-        ]);
-        let motion_map = self.motion_trunk.forward(residuals);
+        let k = self.frames;
+        let motion_map = self.motion_trunk.forward(self.residuals(raw));
         // The structural module reads frames t-1 and t; the others need only frame t.
         let used = if self.interaction_kind == InteractionKind::Structural {
             2
@@ -137,6 +126,33 @@ impl DualPathEncoder {
             motion,
             appearance,
         }
+    }
+
+    /// The appearance feature `f^a_t` alone, equal to [`Self::forward`]'s `appearance`:
+    /// the appearance trunk runs on frame `t` only (frame `t-1` and the attention feed the
+    /// motion path, see [`Interaction::appearance`]): one trunk of three fewer for
+    /// L_con's keys.
+    pub fn appearance(&self, raw: Tensor<5>, augmented: Tensor<5>) -> Tensor<2> {
+        let motion_map = self.motion_trunk.forward(self.residuals(raw));
+        let [_, k, _, _, _] = augmented.dims();
+        let current = self
+            .appearance_maps(augmented.narrow(1, k - 1, 1))
+            .pop()
+            .expect("one frame");
+        let appearance_map = self.interaction.appearance(motion_map, current);
+        self.appearance_head.forward(appearance_map)
+    }
+
+    /// The frame residuals `o_i - o_{i-1}` of `[B, k, 3, H, W]` as `[B, 3 (k - 1), H, W]`:
+    /// the motion path's input.
+    fn residuals(&self, raw: Tensor<5>) -> Tensor<4> {
+        let [b, k, c, h, w] = raw.dims();
+        assert_eq!(
+            k, self.frames,
+            "expected stacks of {} frames, got {k}",
+            self.frames
+        );
+        (raw.clone().narrow(1, 1, k - 1) - raw.narrow(1, 0, k - 1)).reshape([b, (k - 1) * c, h, w])
     }
 
     /// Appearance feature maps of each frame of `[B, n, 3, H, W]`, oldest first, through

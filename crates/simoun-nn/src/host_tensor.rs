@@ -94,3 +94,26 @@ pub(crate) fn zeros(len: usize) -> Vec<f32> {
     unsafe { v.set_len(len) };
     v
 }
+
+/// `len` floats produced on all threads, chunk by chunk: `fill(scratch, index, chunk)`
+/// writes chunk `index` (`chunk_len` floats, the last one shorter), with a per-thread
+/// `scratch` from `init`. Nothing is zeroed first: for outputs that are overwritten
+/// anyway the zeroing was a memset of every conv output (5% of an update).
+///
+/// # Safety
+/// `fill` must write every element of the chunk it is given.
+pub(crate) unsafe fn written_in_chunks<S>(
+    len: usize,
+    chunk_len: usize,
+    init: impl Fn() -> S + Sync + Send,
+    fill: impl Fn(&mut S, usize, &mut [MaybeUninit<f32>]) + Sync + Send,
+) -> Vec<f32> {
+    let mut v = Vec::with_capacity(len);
+    v.spare_capacity_mut()[..len]
+        .par_chunks_mut(chunk_len.max(1))
+        .enumerate()
+        .for_each_init(init, |scratch, (index, chunk)| fill(scratch, index, chunk));
+    // SAFETY: `fill` wrote every element of every chunk (the caller's promise).
+    unsafe { v.set_len(len) };
+    v
+}

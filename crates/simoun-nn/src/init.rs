@@ -38,13 +38,13 @@ pub fn orthogonal_matrix(rows: usize, cols: usize, gain: f64, device: &Device) -
         .collect();
     for v in 0..count {
         for u in 0..v {
-            let dot: f64 = vectors[v].iter().zip(&vectors[u]).map(|(a, b)| a * b).sum();
+            let dot = dot(&vectors[v], &vectors[u]);
             let (head, tail) = vectors.split_at_mut(v);
             for (x, y) in tail[0].iter_mut().zip(&head[u]) {
                 *x -= dot * y;
             }
         }
-        let norm = vectors[v].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let norm = dot(&vectors[v], &vectors[v]).sqrt();
         for x in &mut vectors[v] {
             *x /= norm;
         }
@@ -56,6 +56,21 @@ pub fn orthogonal_matrix(rows: usize, cols: usize, gain: f64, device: &Device) -
         }
     }
     out
+}
+
+/// `a . b` in 8 interleaved partial sums: summed in order, each add waits for the last,
+/// and the Gram-Schmidt of a 1024-wide layer took most of a second.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 8];
+    let (a_chunks, a_rest) = a.as_chunks::<8>();
+    let (b_chunks, b_rest) = b.as_chunks::<8>();
+    for (x, y) in a_chunks.iter().zip(b_chunks) {
+        for ((l, x), y) in lanes.iter_mut().zip(x).zip(y) {
+            *l += x * y;
+        }
+    }
+    let rest: f64 = a_rest.iter().zip(b_rest).map(|(x, y)| x * y).sum();
+    lanes.iter().sum::<f64>() + rest
 }
 
 fn orthogonal<const D: usize>(shape: [usize; D], gain: f64, device: &Device) -> Param<Tensor<D>> {

@@ -179,6 +179,29 @@ impl Interaction {
         (motion, current)
     }
 
+    /// The updated newest appearance map alone, as [`Self::forward`] returns it: it
+    /// depends on the motion map and the newest appearance map only (frame `t-1` and the
+    /// attention feed the motion path), so callers that need only the appearance feature
+    /// (L_con's keys) skip the rest.
+    pub fn appearance(&self, motion: Tensor<4>, current: Tensor<4>) -> Tensor<4> {
+        if let Some(s) = &self.structural {
+            let beta = self.beta().expect("structural has a beta");
+            let gate = sigmoid(s.gate.forward(motion));
+            return current.clone() + current * gate * beta.reshape([1, 1, 1, 1]);
+        }
+        if let Some(x) = &self.cross {
+            let [b, c, h, w] = current.dims();
+            let pooled_a = self.pool(current.clone());
+            let scores = self.scores(
+                x.query_a.forward(current.clone()),
+                x.key_m.forward(self.pool(motion)),
+            );
+            let from_a = Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w]);
+            return current + from_a;
+        }
+        current
+    }
+
     fn pool(&self, map: Tensor<4>) -> Tensor<4> {
         let [_, _, h, w] = map.dims();
         let kh = (h / self.pool_to).max(1);

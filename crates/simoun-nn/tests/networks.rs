@@ -229,3 +229,34 @@ fn static_frames_give_zero_residuals() {
     let b = encoder.forward(other.clone(), other);
     assert!(max_abs_diff(&to_vec(a.motion), &to_vec(b.motion)) < 1e-6);
 }
+
+#[test]
+fn appearance_alone_equals_the_full_encoders_appearance() {
+    let device = device();
+    let raw = frames(2, 3, 48, 48, &device);
+    let augmented = frames(2, 3, 48, 48, &device);
+    for kind in [
+        InteractionKind::Structural,
+        InteractionKind::CrossAttention,
+        InteractionKind::None,
+    ] {
+        // beta != 0, so the motion path's gate reaches the appearance map.
+        let encoder = DualPathConfig::new(3, 48, 48)
+            .with_interaction(kind)
+            .with_beta(BetaMode::Fixed(0.5))
+            .init(&device);
+        let full = encoder.forward(raw.clone(), augmented.clone()).appearance;
+        let alone = encoder.appearance(raw.clone(), augmented.clone());
+        assert_eq!(alone.dims(), [2, 50]);
+        let diff = max_abs_diff(&to_vec(full), &to_vec(alone));
+        assert!(diff < 1e-6, "{kind:?}: {diff}");
+    }
+    // Without the interaction the motion input would not matter; with it, it does.
+    let encoder = DualPathConfig::new(3, 48, 48)
+        .with_beta(BetaMode::Fixed(0.5))
+        .init(&device);
+    let moved = frames(2, 3, 48, 48, &device);
+    let a = encoder.appearance(raw, augmented.clone());
+    let b = encoder.appearance(moved, augmented);
+    assert!(max_abs_diff(&to_vec(a), &to_vec(b)) > 1e-5);
+}

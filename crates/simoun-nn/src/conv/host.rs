@@ -8,7 +8,7 @@
 
 use super::{direct, shifted};
 use crate::host_gemm::{Parallelism, matmul, matmul_strided};
-use crate::host_tensor::zeros;
+use crate::host_tensor::{written_in_chunks, zeros};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -236,17 +236,20 @@ fn col2im_add(g: &ConvGeometry, cols: &[f32], rows: Range<usize>, image: &mut [f
 /// The convolution `y = conv(x, weight) + bias`, `[batch, c_out, h_out, w_out]`, then
 /// `max(y, 0)` when `relu` (fused: the activation is applied while the image is in cache).
 pub fn forward(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: &[f32], relu: bool) -> Vec<f32> {
-    let mut y = zeros(g.batch * g.image_out());
     if direct::applies(g) {
         let direct = direct::Forward::new(g, weight);
-        y.par_chunks_mut(g.image_out())
-            .zip(x.par_chunks(g.image_in()))
-            .for_each_init(
+        let images: Vec<&[f32]> = x.chunks(g.image_in()).collect();
+        // SAFETY: `Forward::image` writes every element of its image's output.
+        return unsafe {
+            written_in_chunks(
+                g.batch * g.image_out(),
+                g.image_out(),
                 || vec![0.0f32; direct.scratch_len(g)],
-                |scratch, (out, image)| direct.image(g, image, bias, relu, out, scratch),
-            );
-        return y;
+                |scratch, index, out| direct.image(g, images[index], bias, relu, out, scratch),
+            )
+        };
     }
+    let mut y = zeros(g.batch * g.image_out());
     let shifted_gemms = shifted::applies(g);
     y.par_chunks_mut(g.image_out())
         .zip(x.par_chunks(g.image_in()))

@@ -225,6 +225,20 @@ impl Agent {
         }
     }
 
+    /// L_con's keys: the momentum encoder's appearance feature of the key view (only the
+    /// part of the encoder it depends on; the state itself for state observations).
+    fn key_features(&self, batch: &BatchTensors) -> Tensor<2> {
+        match &self.encoders {
+            Some(e) => e
+                .target
+                .appearance(batch.obs.clone(), batch.obs_key.clone()),
+            None => {
+                self.encode(batch.obs.clone(), batch.obs_key.clone(), Encoder::Target)
+                    .appearance
+            }
+        }
+    }
+
     /// Builds device tensors from host batch data. Pixel observations are u8
     /// `[B, k, 3, H, W]`; the appearance path's views get the configured augmentation
     /// (the motion path never does).
@@ -404,9 +418,7 @@ impl Agent {
             total = total + l;
         }
         if let Some(c) = &self.contrastive {
-            let keys = self
-                .encode(batch.obs.clone(), batch.obs_key.clone(), Encoder::Target)
-                .appearance;
+            let keys = self.key_features(batch);
             let l = c.loss(online.appearance.clone(), keys);
             stats.contrastive_loss = Some(scalar(l.clone()));
             total = total + l;

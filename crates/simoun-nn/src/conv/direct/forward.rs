@@ -1,6 +1,7 @@
 //! The direct forward pass: 48 positions x 8 output channels per register tile.
 
 use super::{ConvGeometry, LANES, OC_TILE, Plan, cpu_has_avx512};
+use std::mem::MaybeUninit;
 
 /// Vectors of positions per full register tile (3 x 8 = 24 accumulators of the 32
 /// vector registers, the rest for the input vectors).
@@ -40,14 +41,15 @@ impl Forward {
         self.plan.phase_len(g) + g.c_out * self.plan.wide_len
     }
 
-    /// One image's output `[c_out, h_out, w_out]`, bias added, rectified when `relu`.
+    /// One image's output `[c_out, h_out, w_out]`, bias added, rectified when `relu`;
+    /// every element of `out` is written.
     pub(in crate::conv) fn image(
         &self,
         g: &ConvGeometry,
         image: &[f32],
         bias: &[f32],
         relu: bool,
-        out: &mut [f32],
+        out: &mut [MaybeUninit<f32>],
         scratch: &mut [f32],
     ) {
         let (phases, wide) = scratch.split_at_mut(self.plan.phase_len(g));
@@ -182,13 +184,15 @@ mod tests {
             let mut scratch = vec![f32::NAN; forward.scratch_len(&g)];
             let image_out = g.c_out * g.h_out() * g.w_out();
             for relu in [false, true] {
-                let mut got = vec![f32::NAN; g.batch * image_out];
+                let mut got = vec![MaybeUninit::new(f32::NAN); g.batch * image_out];
                 for (out, image) in got
                     .chunks_mut(image_out)
                     .zip(x.chunks(g.c_in * g.h_in * g.w_in))
                 {
                     forward.image(&g, image, &b, relu, out, &mut scratch);
                 }
+                // SAFETY: initialised above (and every element written again).
+                let got: Vec<f32> = got.iter().map(|v| unsafe { v.assume_init() }).collect();
                 let want: Vec<f32> = if relu {
                     want.iter().map(|v| v.max(0.0)).collect()
                 } else {

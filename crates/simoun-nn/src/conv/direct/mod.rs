@@ -27,6 +27,7 @@ pub(super) use forward::Forward;
 pub(super) use weight_grad::WeightGrad;
 
 use super::host::ConvGeometry;
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Lanes of one AVX-512 vector of `f32`.
@@ -171,15 +172,19 @@ impl Plan {
         self.wide_len >= LANES && furthest + self.wide_len <= planes.len()
     }
 
-    /// Copies the wide output `[c_out, wide_len]` into `[c_out, h_out, w_out]`.
-    fn compact(&self, g: &ConvGeometry, wide: &[f32], out: &mut [f32]) {
+    /// Copies the wide output `[c_out, wide_len]` into `[c_out, h_out, w_out]`, writing
+    /// every element of `out`.
+    fn compact(&self, g: &ConvGeometry, wide: &[f32], out: &mut [MaybeUninit<f32>]) {
         let (h_out, w_out) = (g.h_out(), g.w_out());
+        assert_eq!(out.len(), g.c_out * h_out * w_out, "one image's output");
         for (dst, src) in out
             .chunks_mut(h_out * w_out)
             .zip(wide.chunks(self.wide_len))
         {
             for (dst, src) in dst.chunks_mut(w_out).zip(src.chunks(self.plane_cols)) {
-                dst.copy_from_slice(&src[..w_out]);
+                for (d, s) in dst.iter_mut().zip(&src[..w_out]) {
+                    d.write(*s);
+                }
             }
         }
     }
