@@ -316,6 +316,22 @@ pub fn input_grad(
     dy: &[f32],
     relu_output: Option<&[f32]>,
 ) -> Vec<f32> {
+    if direct::input_grad_applies(g) {
+        let direct = direct::InputGrad::new(g, weight);
+        let grads: Vec<&[f32]> = dy.chunks(g.image_out()).collect();
+        // SAFETY: `InputGrad::image` writes every element of its image's gradient.
+        return unsafe {
+            written_in_chunks(
+                g.batch * g.image_in(),
+                g.image_in(),
+                || vec![0.0f32; direct.scratch_len()],
+                |scratch, index, dx| {
+                    let y = relu_output.map(|y| g.output_of(y, index));
+                    direct.image(g, grads[index], y, dx, scratch);
+                },
+            )
+        };
+    }
     let (patch, n) = (g.patch(), g.positions());
     let mut dx = zeros(g.batch * g.image_in());
     dx.par_chunks_mut(g.image_in())

@@ -1,8 +1,8 @@
-//! Direct convolution kernels for x86-64 CPUs with AVX-512: the forward pass and the
-//! weight gradient of unpadded convolutions of any stride, with no im2col and no GEMM
+//! Direct convolution kernels for x86-64 CPUs with AVX-512: the forward pass, the input
+//! gradient and the weight gradient of unpadded convolutions, with no im2col and no GEMM
 //! packing. CPUs without AVX-512 keep the GEMM paths of [`super::host`].
 //!
-//! Both work on the "wide" layout of [`super::shifted`]: output position
+//! All work on the "wide" layout of [`super::shifted`]: output position
 //! `q = row * width + col` runs over rows as long as the input planes, so every kernel
 //! tap `(c, i, j)` reads its input at `q + offset`, one contiguous vector load per 16
 //! positions. A stride `s > 1` first splits each input plane into `s x s` phase planes
@@ -12,18 +12,20 @@
 //!
 //! - [`forward`]: a register tile of 48 positions x 8 output channels sums all `c_in k k`
 //!   taps and is stored once, bias added and rectified.
+//! - [`input_grad`] (stride 1): the forward kernel on the output gradient padded by
+//!   `k - 1`, with the flipped, transposed kernel; 16% more products than the GEMM
+//!   path's `W^T dY` (the padding), but no col2im and no column matrix.
 //! - [`weight_grad`]: a register tile of 4 output channels x 6 taps sums `dY x` over the
 //!   positions, the output gradient laid out wide with zeros in the extra columns.
 //!
-//! The input gradient stays on the GEMM path: as the forward convolution of the padded
-//! output gradient with the flipped kernel it computes 16% more products (the padding)
-//! and measured slower (36-51 ms against 34-36 ms for the three 32-channel layers at
-//! batch 64).
+//! Outputs are written once, never zeroed first (`host_tensor::written_in_chunks`).
 
 mod forward;
+mod input_grad;
 mod weight_grad;
 
 pub(super) use forward::Forward;
+pub(super) use input_grad::InputGrad;
 pub(super) use weight_grad::WeightGrad;
 
 use super::host::ConvGeometry;
@@ -62,6 +64,15 @@ fn cpu_has_avx512() -> bool {
 /// Whether the forward pass and the weight gradient of `g` run here.
 pub(super) fn applies(g: &ConvGeometry) -> bool {
     direct_kernels_available() && shape_fits(g)
+}
+
+/// Whether the input gradient of `g` runs here (stride 1: as the forward pass of its
+/// transpose).
+pub(super) fn input_grad_applies(g: &ConvGeometry) -> bool {
+    g.stride == 1
+        && g.padding == 0
+        && direct_kernels_available()
+        && shape_fits(&input_grad::transposed(g))
 }
 
 /// Unpadded, whole tiles of output channels, and at least one vector of positions.
