@@ -398,7 +398,7 @@ pub fn weight_and_bias_grad(
     dy: &[f32],
     relu_output: Option<&[f32]>,
 ) -> (Vec<f32>, Vec<f32>) {
-    if direct::applies(g) {
+    if direct::weight_grad_applies(g) {
         return direct_weight_and_bias_grad(g, x, dy, relu_output);
     }
     let (patch, n) = (g.patch(), g.positions());

@@ -15,8 +15,9 @@
 //! - [`input_grad`] (stride 1): the forward kernel on the output gradient padded by
 //!   `k - 1`, with the flipped, transposed kernel; 16% more products than the GEMM
 //!   path's `W^T dY` (the padding), but no col2im and no column matrix.
-//! - [`weight_grad`]: a register tile of 4 output channels x 6 taps sums `dY x` over the
-//!   positions, the output gradient laid out wide with zeros in the extra columns.
+//! - [`weight_grad`]: the output gradient laid out wide and channels-last; a register
+//!   tile of 32 output channels x 9 taps sums `dY x` over the positions, each input value
+//!   a broadcast.
 //!
 //! Outputs are written once, never zeroed first (`host_tensor::written_in_chunks`).
 
@@ -26,7 +27,7 @@ mod weight_grad;
 
 pub(super) use forward::Forward;
 pub(super) use input_grad::InputGrad;
-pub(super) use weight_grad::WeightGrad;
+pub(super) use weight_grad::{WeightGrad, applies as weight_grad_applies};
 
 use super::host::ConvGeometry;
 use std::mem::MaybeUninit;

@@ -1,21 +1,28 @@
 //! The direct weight gradient: `dW[o][t] = sum_q dY[o][q] x[q + offset_t]` over the wide
-//! positions of every image, 4 output channels x 6 taps per register tile.
+//! positions of every image, vectorised over output channels.
 //!
-//! The sums stay vectors (16 partial sums per weight, in memory between tiles) over all
-//! of a thread's images and are reduced once at the end; positions run in chunks of 512
-//! so that a tile's rows of the gradient and of its taps stay in L1.
+//! The output gradient is laid out wide and channels-last (`[q][o]`, zeros in the extra
+//! columns), so one position's 32 channel gradients are two vector loads; each tap's input
+//! value there is a broadcast. A register tile of 2 channel vectors x 9 (or 12) taps sums
+//! over all positions: no horizontal sums, no unaligned vector loads. A thread's sums are
+//! kept transposed (`[taps][c_out]`) over its images and transposed back once.
 
 use super::super::host;
 use super::{ConvGeometry, LANES, Plan, cpu_has_avx512};
 
-/// Output channels per register tile.
-const CHANNELS: usize = 4;
-/// Taps per register tile (4 x 6 = 24 accumulators; the 4 gradient vectors and one input
-/// vector take 5 of the remaining registers).
-const TAPS: usize = 6;
-/// Positions per chunk: a tile's 4 gradient rows and 6 tap windows of 512 floats (about
-/// 12 KB) stay in L1 while it runs.
-const CHUNK: usize = 512;
+/// Channel vectors per register tile (32 output channels).
+const CHANNEL_VECTORS: usize = 2;
+/// Taps per register tile when the tap count divides by 9 (every 3x3 convolution):
+/// 2 x 9 = 18 accumulators.
+const TAPS_3X3: usize = 9;
+/// Taps per register tile otherwise (2 x 12 = 24 accumulators), the rest one by one.
+const TAPS_OTHER: usize = 12;
+
+/// Whether the weight gradient of `g` (which [`super::applies`] accepted) runs here:
+/// whole vectors of output channels.
+pub(in crate::conv) fn applies(g: &ConvGeometry) -> bool {
+    super::applies(g) && g.c_out.is_multiple_of(LANES)
+}
 
 /// A weight gradient prepared once per call and accumulated image by image.
 pub(in crate::conv) struct WeightGrad {
@@ -23,29 +30,38 @@ pub(in crate::conv) struct WeightGrad {
 }
 
 impl WeightGrad {
-    /// Prepares `g` (which [`super::applies`] accepted).
+    /// Prepares `g` (which [`applies`] accepted).
     pub(in crate::conv) fn new(g: &ConvGeometry) -> Self {
         Self { plan: Plan::new(g) }
     }
 
-    /// Scratch one image needs: phase planes and the wide output gradient.
+    /// Scratch one image needs: phase planes and the channels-last output gradient.
     pub(in crate::conv) fn scratch_len(&self, g: &ConvGeometry) -> usize {
         self.plan.phase_len(g) + g.c_out * self.plan.wide_len
     }
 
-    /// Floats of the vector sums [`Self::image`] adds to: 16 per weight.
+    /// Floats of the transposed sums [`Self::image`] adds to (`[taps][c_out]`).
     pub(in crate::conv) fn sums_len(&self, g: &ConvGeometry) -> usize {
-        g.c_out * self.plan.offsets.len() * LANES
+        g.c_out * self.plan.offsets.len()
     }
 
-    /// The weight gradient `[c_out, c_in k k]` of the vector sums.
+    /// The weight gradient `[c_out, c_in k k]` of the transposed sums.
     pub(in crate::conv) fn finish(&self, sums: &[f32]) -> Vec<f32> {
-        sums.chunks(LANES).map(|v| v.iter().sum()).collect()
+        let taps = self.plan.offsets.len();
+        let c_out = sums.len() / taps;
+        let mut dw = vec![0.0f32; sums.len()];
+        for (t, row) in sums.chunks(c_out).enumerate() {
+            for (o, v) in row.iter().enumerate() {
+                dw[o * taps + t] = *v;
+            }
+        }
+        dw
     }
 
-    /// Adds one image's weight gradient to the vector sums `sums` (see [`Self::finish`])
-    /// and its bias gradient to `db`, from the input `image`, the output gradient `dy`
-    /// and, when the ReLU was fused, the rectified output `y` whose sign masks `dy`.
+    /// Adds one image's weight gradient to the transposed sums `sums` (see
+    /// [`Self::finish`]) and its bias gradient to `db`, from the input `image`, the output
+    /// gradient `dy` and, when the ReLU was fused, the rectified output `y` whose sign
+    /// masks `dy`.
     #[allow(clippy::too_many_arguments)]
     pub(in crate::conv) fn image(
         &self,
@@ -61,7 +77,7 @@ impl WeightGrad {
         let planes = self.plan.planes(g, image, phases);
         let wide = &mut wide[..g.c_out * self.plan.wide_len];
         self.widen(g, dy, y, wide, db);
-        // Checked by `super::applies`; the kernel runs only here.
+        // Checked by `applies`; the kernel runs only here.
         assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has AVX-512F (asserted just above).
@@ -70,8 +86,8 @@ impl WeightGrad {
         }
     }
 
-    /// Lays the (masked) output gradient out wide, zeros in the extra columns, and adds
-    /// each channel's sum to `db`.
+    /// Lays the (masked) output gradient out wide and channels-last, `[wide_len][c_out]`
+    /// with zeros in the extra columns, and adds each channel's sum to `db`.
     fn widen(
         &self,
         g: &ConvGeometry,
@@ -80,117 +96,133 @@ impl WeightGrad {
         wide: &mut [f32],
         db: &mut [f32],
     ) {
-        let (h_out, w_out, cols) = (g.h_out(), g.w_out(), self.plan.plane_cols);
-        wide.fill(0.0);
-        for (o, (channel, sum)) in wide.chunks_mut(self.plan.wide_len).zip(db).enumerate() {
-            let mut total = 0.0f32;
-            for r in 0..h_out {
-                let at = (o * h_out + r) * w_out;
-                let dst = &mut channel[r * cols..][..w_out];
-                let src = &dy[at..at + w_out];
+        let (h_out, w_out, cols, c_out) = (g.h_out(), g.w_out(), self.plan.plane_cols, g.c_out);
+        let plane = h_out * w_out;
+        for r in 0..h_out {
+            // Output row r: positions r * cols.. of the wide layout, then the extra columns
+            // (zeros) up to the next row.
+            let end = ((r + 1) * cols).min(self.plan.wide_len);
+            let rows = &mut wide[r * cols * c_out..end * c_out];
+            let (values, gap) = rows.split_at_mut(w_out * c_out);
+            gap.fill(0.0);
+            for o in 0..c_out {
+                let src = &dy[o * plane + r * w_out..][..w_out];
+                let dst = values[o..].iter_mut().step_by(c_out);
                 match y {
                     Some(y) => {
-                        for ((d, g), y) in dst.iter_mut().zip(src).zip(&y[at..at + w_out]) {
+                        let mask = &y[o * plane + r * w_out..][..w_out];
+                        for ((d, g), y) in dst.zip(src).zip(mask) {
                             *d = host::relu_backward(*y, *g);
                         }
                     }
-                    None => dst.copy_from_slice(src),
+                    None => {
+                        for (d, g) in dst.zip(src) {
+                            *d = *g;
+                        }
+                    }
                 }
-                total += host::sum(dst);
             }
-            *sum += total;
         }
+        let mut lanes = vec![0.0f32; c_out];
+        for row in wide.chunks(c_out) {
+            lanes.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+        }
+        db.iter_mut().zip(&lanes).for_each(|(d, s)| *d += s);
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::{CHANNELS, CHUNK, LANES, Plan, TAPS};
+    use super::{CHANNEL_VECTORS, LANES, Plan, TAPS_3X3, TAPS_OTHER};
     use std::arch::x86_64::{
-        __m512, __mmask16, _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_maskz_loadu_ps,
-        _mm512_setzero_ps, _mm512_storeu_ps,
+        _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps,
+        _mm512_storeu_ps,
     };
 
-    /// All tiles of one image: `planes` as `plan` lays them out, the wide output gradient
-    /// `dy` (`[c_out, wide_len]`), added to the vector sums `sums` (`[c_out, taps, 16]`).
+    /// All tiles of one image: `planes` as `plan` lays them out, the channels-last output
+    /// gradient `dy` (`[wide_len][c_out]`), added to the transposed sums (`[taps][c_out]`).
     #[target_feature(enable = "avx512f")]
     pub(super) fn image(plan: &Plan, planes: &[f32], dy: &[f32], sums: &mut [f32]) {
         let (len, taps) = (plan.wide_len, plan.offsets.len());
         let c_out = dy.len() / len;
         // Every read below `len` stays inside `planes` and `dy`, every sum inside `sums`:
-        // the unchecked vector loads and stores rely on these.
+        // the unchecked loads rely on these.
         assert!(plan.reads_fit(planes));
-        assert!(dy.len() == c_out * len && sums.len() == c_out * taps * LANES);
-        assert!(c_out.is_multiple_of(CHANNELS));
-        for start in (0..len).step_by(CHUNK) {
-            let positions = start..(start + CHUNK).min(len);
-            for o in (0..c_out).step_by(CHANNELS) {
-                let mut t = 0;
-                while t + TAPS <= taps {
-                    tile::<TAPS>(plan, planes, dy, sums, o, t, positions.clone());
-                    t += TAPS;
+        assert!(dy.len() == c_out * len && sums.len() == c_out * taps);
+        assert!(c_out.is_multiple_of(LANES));
+        let block = CHANNEL_VECTORS * LANES;
+        let mut o = 0;
+        while o < c_out {
+            let one = c_out - o < block;
+            let mut t = 0;
+            if taps.is_multiple_of(TAPS_3X3) {
+                while t < taps {
+                    if one {
+                        tile::<1, TAPS_3X3>(plan, planes, dy, sums, o, t);
+                    } else {
+                        tile::<CHANNEL_VECTORS, TAPS_3X3>(plan, planes, dy, sums, o, t);
+                    }
+                    t += TAPS_3X3;
+                }
+            } else {
+                while t + TAPS_OTHER <= taps {
+                    if one {
+                        tile::<1, TAPS_OTHER>(plan, planes, dy, sums, o, t);
+                    } else {
+                        tile::<CHANNEL_VECTORS, TAPS_OTHER>(plan, planes, dy, sums, o, t);
+                    }
+                    t += TAPS_OTHER;
                 }
                 while t < taps {
-                    tile::<1>(plan, planes, dy, sums, o, t, positions.clone());
+                    if one {
+                        tile::<1, 1>(plan, planes, dy, sums, o, t);
+                    } else {
+                        tile::<CHANNEL_VECTORS, 1>(plan, planes, dy, sums, o, t);
+                    }
                     t += 1;
                 }
             }
+            o += if one { LANES } else { block };
         }
     }
 
-    /// Output channels `o..o + 4`, taps `t..t + T`, over `positions`.
+    /// Output channels `o..o + 16 V`, taps `t..t + T`, over all positions.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    fn tile<const T: usize>(
+    fn tile<const V: usize, const T: usize>(
         plan: &Plan,
         planes: &[f32],
         dy: &[f32],
         sums: &mut [f32],
         o: usize,
         t: usize,
-        positions: std::ops::Range<usize>,
     ) {
-        let (len, taps) = (plan.wide_len, plan.offsets.len());
+        let len = plan.wide_len;
+        let c_out = dy.len() / len;
         let offsets: [usize; T] = std::array::from_fn(|i| plan.offsets[t + i]);
         let (grad, input) = (dy.as_ptr(), planes.as_ptr());
-        let sum_at = |c: usize, i: usize| ((o + c) * taps + t + i) * LANES;
-        let mut acc = [[_mm512_setzero_ps(); T]; CHANNELS];
-        let mut q = positions.start;
-        while q + LANES <= positions.end {
-            // SAFETY: q + 16 <= len; channel rows of `dy` are `len` long and every tap's
-            // reads below `len` stay inside `planes` (asserted in `image`).
-            let d: [_; CHANNELS] =
-                std::array::from_fn(|c| unsafe { _mm512_loadu_ps(grad.add((o + c) * len + q)) });
-            for (i, offset) in offsets.iter().enumerate() {
-                let x = unsafe { _mm512_loadu_ps(input.add(offset + q)) };
-                for (row, d) in acc.iter_mut().zip(&d) {
-                    row[i] = _mm512_fmadd_ps(*d, x, row[i]);
-                }
-            }
-            q += LANES;
-        }
-        if q < positions.end {
-            // The last, partial vector: masked loads read (and fault) nothing past `len`.
-            let mask: __mmask16 = (1u16 << (positions.end - q)) - 1;
-            // SAFETY: as above, for the lanes the mask keeps.
-            let d: [_; CHANNELS] = std::array::from_fn(|c| unsafe {
-                _mm512_maskz_loadu_ps(mask, grad.add((o + c) * len + q))
+        let mut acc = [[_mm512_setzero_ps(); V]; T];
+        for q in 0..len {
+            // SAFETY: q < len: row q of `dy` holds `c_out` floats, o + 16 V <= c_out, and
+            // every tap's reads below `len` stay inside `planes` (asserted in `image`).
+            let d: [_; V] = std::array::from_fn(|v| unsafe {
+                _mm512_loadu_ps(grad.add(q * c_out + o + v * LANES))
             });
-            for (i, offset) in offsets.iter().enumerate() {
-                let x = unsafe { _mm512_maskz_loadu_ps(mask, input.add(offset + q)) };
-                for (row, d) in acc.iter_mut().zip(&d) {
-                    row[i] = _mm512_fmadd_ps(*d, x, row[i]);
+            for (row, offset) in acc.iter_mut().zip(&offsets) {
+                let x = _mm512_set1_ps(unsafe { *input.add(offset + q) });
+                for (a, d) in row.iter_mut().zip(&d) {
+                    *a = _mm512_fmadd_ps(*d, x, *a);
                 }
             }
         }
-        for (c, row) in acc.iter().enumerate() {
-            for (i, a) in row.iter().enumerate() {
-                let at = sum_at(c, i);
-                let slot = &mut sums[at..at + LANES];
-                // SAFETY: `slot` holds 16 floats.
+        for (i, row) in acc.iter().enumerate() {
+            let at = (t + i) * c_out + o;
+            let slot = &mut sums[at..at + V * LANES];
+            for (v, a) in row.iter().enumerate() {
+                // SAFETY: `slot` holds 16 V floats.
                 unsafe {
-                    let total: __m512 = _mm512_add_ps(_mm512_loadu_ps(slot.as_ptr()), *a);
-                    _mm512_storeu_ps(slot.as_mut_ptr(), total);
+                    let p = slot.as_mut_ptr().add(v * LANES);
+                    _mm512_storeu_ps(p, _mm512_add_ps(_mm512_loadu_ps(p), *a));
                 }
             }
         }
@@ -238,6 +270,12 @@ mod tests {
             return;
         }
         for g in cases() {
+            // Whole vectors of output channels: 16 and 32 (one and two per tile).
+            let g = ConvGeometry {
+                c_out: if g.c_out > 8 { 32 } else { 16 },
+                ..g
+            };
+            assert!(applies(&g), "{g:?}");
             let image_in = g.c_in * g.h_in * g.w_in;
             let image_out = g.c_out * g.h_out() * g.w_out();
             let x = values(g.batch * image_in, 4);
