@@ -7,7 +7,6 @@
 //! over all positions: no horizontal sums, no unaligned vector loads. A thread's sums are
 //! kept transposed (`[taps][c_out]`) over its images and transposed back once.
 
-use super::super::host;
 use super::{ConvGeometry, LANES, Plan, cpu_has_avx512};
 
 /// Channel vectors per register tile (32 output channels).
@@ -77,8 +76,6 @@ impl WeightGrad {
         let planes = self.plan.planes(g, image, phases);
         let wide = &mut wide[..g.c_out * self.plan.wide_len];
         self.widen(g, dy, y, wide, db);
-        // Checked by `applies`; the kernel runs only here.
-        assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has AVX-512F (asserted just above).
         unsafe {
@@ -96,32 +93,13 @@ impl WeightGrad {
         wide: &mut [f32],
         db: &mut [f32],
     ) {
-        let (h_out, w_out, cols, c_out) = (g.h_out(), g.w_out(), self.plan.plane_cols, g.c_out);
-        let plane = h_out * w_out;
-        for r in 0..h_out {
-            // Output row r: positions r * cols.. of the wide layout, then the extra columns
-            // (zeros) up to the next row.
-            let end = ((r + 1) * cols).min(self.plan.wide_len);
-            let rows = &mut wide[r * cols * c_out..end * c_out];
-            let (values, gap) = rows.split_at_mut(w_out * c_out);
-            gap.fill(0.0);
-            for o in 0..c_out {
-                let src = &dy[o * plane + r * w_out..][..w_out];
-                let dst = values[o..].iter_mut().step_by(c_out);
-                match y {
-                    Some(y) => {
-                        let mask = &y[o * plane + r * w_out..][..w_out];
-                        for ((d, g), y) in dst.zip(src).zip(mask) {
-                            *d = host::relu_backward(*y, *g);
-                        }
-                    }
-                    None => {
-                        for (d, g) in dst.zip(src) {
-                            *d = *g;
-                        }
-                    }
-                }
-            }
+        let c_out = g.c_out;
+        // Checked by `applies`; the kernel runs only here.
+        assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has AVX-512F (asserted just above).
+        unsafe {
+            avx512::widen(g, &self.plan, dy, y, wide);
         }
         let mut lanes = vec![0.0f32; c_out];
         for row in wide.chunks(c_out) {
@@ -133,11 +111,56 @@ impl WeightGrad {
 
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
-    use super::{CHANNEL_VECTORS, LANES, Plan, TAPS_3X3, TAPS_OTHER};
+    use super::{CHANNEL_VECTORS, ConvGeometry, LANES, Plan, TAPS_3X3, TAPS_OTHER};
     use std::arch::x86_64::{
-        _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps,
-        _mm512_storeu_ps,
+        _CMP_NLE_UQ, _mm512_add_ps, _mm512_cmp_ps_mask, _mm512_fmadd_ps, _mm512_i32gather_ps,
+        _mm512_loadu_ps, _mm512_maskz_mov_ps, _mm512_mullo_epi32, _mm512_set1_epi32,
+        _mm512_set1_ps, _mm512_setr_epi32, _mm512_setzero_ps, _mm512_storeu_ps,
     };
+
+    /// The (masked) output gradient `[c_out, h_out, w_out]` into the channels-last wide
+    /// layout `[wide_len][c_out]`, zeros in the extra columns: 16 channels of one position
+    /// per gather (a transpose in plain loops took two thirds of the kernel's time).
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn widen(
+        g: &ConvGeometry,
+        plan: &Plan,
+        dy: &[f32],
+        y: Option<&[f32]>,
+        wide: &mut [f32],
+    ) {
+        let (h_out, w_out, cols, c_out) = (g.h_out(), g.w_out(), plan.plane_cols, g.c_out);
+        let plane = h_out * w_out;
+        // The gathers below read dy (and y) at `at + (16 group + lane) plane` only.
+        assert!(dy.len() == c_out * plane && y.is_none_or(|y| y.len() == dy.len()));
+        assert!(wide.len() == c_out * plan.wide_len && c_out.is_multiple_of(LANES));
+        let stride = i32::try_from(plane).expect("gather offsets fit in i32");
+        assert!(i32::try_from(LANES * plane).is_ok());
+        let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let offsets = _mm512_mullo_epi32(lanes, _mm512_set1_epi32(stride));
+        let zero = _mm512_setzero_ps();
+        for (q, dst) in wide.chunks_exact_mut(c_out).enumerate() {
+            let (r, col) = (q / cols, q % cols);
+            if col >= w_out {
+                dst.fill(0.0);
+                continue;
+            }
+            let at = r * w_out + col;
+            for (group, dst) in dst.chunks_exact_mut(LANES).enumerate() {
+                let base = group * LANES * plane + at;
+                // SAFETY: base + 15 plane < c_out plane, the length of dy and y (asserted).
+                let mut v = unsafe { _mm512_i32gather_ps::<4>(offsets, dy.as_ptr().add(base)) };
+                if let Some(y) = y {
+                    // SAFETY: as above.
+                    let y = unsafe { _mm512_i32gather_ps::<4>(offsets, y.as_ptr().add(base)) };
+                    // Keep where y > 0 or NaN, as `host::relu_backward`.
+                    v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask::<_CMP_NLE_UQ>(y, zero), v);
+                }
+                // SAFETY: `dst` holds 16 floats.
+                unsafe { _mm512_storeu_ps(dst.as_mut_ptr(), v) };
+            }
+        }
+    }
 
     /// All tiles of one image: `planes` as `plan` lays them out, the channels-last output
     /// gradient `dy` (`[wide_len][c_out]`), added to the transposed sums (`[taps][c_out]`).
