@@ -249,33 +249,39 @@ mod fixtures {
         ]
     }
 
-    /// The convolution from its definition (unpadded), summed in f64.
-    #[allow(clippy::needless_range_loop)] // the indices are the definition
-    pub fn naive(g: &ConvGeometry, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+    /// Calls `f(y_index, x_index, w_index)` for every product `x * w` that the
+    /// definition of the (unpadded) convolution adds into output element `y_index`.
+    pub fn for_each_product(g: &ConvGeometry, mut f: impl FnMut(usize, usize, usize)) {
         let (h_out, w_out, k, s) = (g.h_out(), g.w_out(), g.kernel, g.stride);
-        let mut y = Vec::with_capacity(g.batch * g.c_out * h_out * w_out);
         for n in 0..g.batch {
             for o in 0..g.c_out {
                 for oy in 0..h_out {
                     for ox in 0..w_out {
-                        let mut acc = f64::from(b[o]);
+                        let yi = ((n * g.c_out + o) * h_out + oy) * w_out + ox;
                         for c in 0..g.c_in {
                             for i in 0..k {
                                 for j in 0..k {
                                     let xi = ((n * g.c_in + c) * g.h_in + oy * s + i) * g.w_in
                                         + ox * s
                                         + j;
-                                    let wi = ((o * g.c_in + c) * k + i) * k + j;
-                                    acc += f64::from(x[xi]) * f64::from(w[wi]);
+                                    f(yi, xi, ((o * g.c_in + c) * k + i) * k + j);
                                 }
                             }
                         }
-                        y.push(acc as f32);
                     }
                 }
             }
         }
-        y
+    }
+
+    /// The convolution from its definition (unpadded), summed in f64.
+    pub fn naive(g: &ConvGeometry, x: &[f32], w: &[f32], b: &[f32]) -> Vec<f32> {
+        let plane = g.h_out() * g.w_out();
+        let mut y: Vec<f64> = (0..g.batch * g.c_out * plane)
+            .map(|i| f64::from(b[i / plane % g.c_out]))
+            .collect();
+        for_each_product(g, |yi, xi, wi| y[yi] += f64::from(x[xi]) * f64::from(w[wi]));
+        y.into_iter().map(|v| v as f32).collect()
     }
 
     /// Element-wise closeness, with the first mismatch named.

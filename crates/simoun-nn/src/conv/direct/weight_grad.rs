@@ -254,33 +254,19 @@ mod avx512 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::fixtures::{cases, close, values};
+    use super::super::fixtures::{cases, close, for_each_product, values};
     use super::*;
 
     /// The weight and bias gradients from their definition, summed in f64.
     fn naive(g: &ConvGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32>, Vec<f32>) {
-        let (h_out, w_out, k, s) = (g.h_out(), g.w_out(), g.kernel, g.stride);
-        let mut dw = vec![0.0f64; g.c_out * g.c_in * k * k];
+        let plane = g.h_out() * g.w_out();
+        let mut dw = vec![0.0f64; g.c_out * g.c_in * g.kernel * g.kernel];
+        for_each_product(g, |yi, xi, wi| {
+            dw[wi] += f64::from(dy[yi]) * f64::from(x[xi])
+        });
         let mut db = vec![0.0f64; g.c_out];
-        for n in 0..g.batch {
-            for o in 0..g.c_out {
-                for oy in 0..h_out {
-                    for ox in 0..w_out {
-                        let d = f64::from(dy[((n * g.c_out + o) * h_out + oy) * w_out + ox]);
-                        db[o] += d;
-                        for c in 0..g.c_in {
-                            for i in 0..k {
-                                for j in 0..k {
-                                    let xi = ((n * g.c_in + c) * g.h_in + oy * s + i) * g.w_in
-                                        + ox * s
-                                        + j;
-                                    dw[((o * g.c_in + c) * k + i) * k + j] += d * f64::from(x[xi]);
-                                }
-                            }
-                        }
-                    }
-                }
-            }
+        for (i, d) in dy.iter().enumerate() {
+            db[i / plane % g.c_out] += f64::from(*d);
         }
         let f = |v: Vec<f64>| v.into_iter().map(|v| v as f32).collect();
         (f(dw), f(db))
