@@ -160,9 +160,8 @@ impl Interaction {
             let variation = current.clone() - attended.reshape([b, c, h, w]);
             let beta4 = beta.reshape([1, 1, 1, 1]);
             let motion_structure = s.motion_out.forward(variation) * beta4.clone();
-            let gate = sigmoid(s.gate.forward(motion.clone()));
-            let appearance_structure = current.clone() * gate * beta4;
-            return (motion + motion_structure, current + appearance_structure);
+            let appearance = Self::gated(s, motion.clone(), current, beta4);
+            return (motion + motion_structure, appearance);
         }
         if let Some(x) = &self.cross {
             let [b, c, h, w] = current.dims();
@@ -173,8 +172,8 @@ impl Interaction {
             let scores = self.scores(q, k);
             let from_m =
                 Self::apply(scores.clone(), x.value_m.forward(pooled_m)).reshape([b, c, h, w]);
-            let from_a = Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w]);
-            return (motion + from_m, current + from_a);
+            let appearance = Self::attended_appearance(x, scores, pooled_a, current);
+            return (motion + from_m, appearance);
         }
         (motion, current)
     }
@@ -186,20 +185,34 @@ impl Interaction {
     pub fn appearance(&self, motion: Tensor<4>, current: Tensor<4>) -> Tensor<4> {
         if let Some(s) = &self.structural {
             let beta = self.beta().expect("structural has a beta");
-            let gate = sigmoid(s.gate.forward(motion));
-            return current.clone() + current * gate * beta.reshape([1, 1, 1, 1]);
+            return Self::gated(s, motion, current, beta.reshape([1, 1, 1, 1]));
         }
         if let Some(x) = &self.cross {
-            let [b, c, h, w] = current.dims();
             let pooled_a = self.pool(current.clone());
             let scores = self.scores(
                 x.query_a.forward(current.clone()),
                 x.key_m.forward(self.pool(motion)),
             );
-            let from_a = Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w]);
-            return current + from_a;
+            return Self::attended_appearance(x, scores, pooled_a, current);
         }
         current
+    }
+
+    /// The structural module's appearance map: `F^a + F^a sigmoid(conv1x1(F^m)) beta`.
+    fn gated(s: &Structural, motion: Tensor<4>, current: Tensor<4>, beta4: Tensor<4>) -> Tensor<4> {
+        let gate = sigmoid(s.gate.forward(motion));
+        current.clone() + current * gate * beta4
+    }
+
+    /// Cross-attention's appearance map: `F^a + V^a X` for the attention weights `scores`.
+    fn attended_appearance(
+        x: &CrossAttention,
+        scores: Tensor<3>,
+        pooled_a: Tensor<4>,
+        current: Tensor<4>,
+    ) -> Tensor<4> {
+        let [b, c, h, w] = current.dims();
+        current + Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w])
     }
 
     fn pool(&self, map: Tensor<4>) -> Tensor<4> {

@@ -378,7 +378,7 @@ fn add_row_sums(sums: &mut [f32], rows: &[f32], len: usize) {
 
 /// The sum of `values` in 16 interleaved partial sums: a plain `iter().sum()` must add in
 /// order, one add latency per element (it was a fifth of a bias gradient's time).
-pub(super) fn sum(values: &[f32]) -> f32 {
+fn sum(values: &[f32]) -> f32 {
     let mut lanes = [0.0f32; 16];
     let mut chunks = values.chunks_exact(16);
     for chunk in &mut chunks {

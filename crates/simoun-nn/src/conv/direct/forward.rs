@@ -38,7 +38,7 @@ impl Forward {
 
     /// Scratch one image needs: phase planes and the wide output.
     pub(in crate::conv) fn scratch_len(&self, g: &ConvGeometry) -> usize {
-        self.plan.phase_len(g) + g.c_out * self.plan.wide_len
+        self.plan.scratch_len(g)
     }
 
     /// One image's output `[c_out, h_out, w_out]`, bias added, rectified when `relu`;
@@ -52,9 +52,7 @@ impl Forward {
         out: &mut [MaybeUninit<f32>],
         scratch: &mut [f32],
     ) {
-        let (phases, wide) = scratch.split_at_mut(self.plan.phase_len(g));
-        let planes = self.plan.planes(g, image, phases);
-        let wide = &mut wide[..g.c_out * self.plan.wide_len];
+        let (planes, wide) = self.plan.prepare(g, image, scratch);
         // Checked by `super::applies`; the kernel runs only here.
         assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
         #[cfg(target_arch = "x86_64")]

@@ -35,8 +35,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Lanes of one AVX-512 vector of `f32`.
 const LANES: usize = 16;
-/// Output channels per register tile of the forward pass; the weight gradient's tiles (4)
-/// divide it, so one test of the shape serves both.
+/// Output channels per register tile of the forward pass (and so of the input gradient,
+/// whose output channels are the forward's input channels).
 const OC_TILE: usize = 8;
 
 static DISABLED: AtomicBool = AtomicBool::new(false);
@@ -62,7 +62,8 @@ fn cpu_has_avx512() -> bool {
     false
 }
 
-/// Whether the forward pass and the weight gradient of `g` run here.
+/// Whether the forward pass of `g` runs here (the weight gradient asks this too, and
+/// whole vectors of output channels, [`weight_grad_applies`]).
 pub(super) fn applies(g: &ConvGeometry) -> bool {
     direct_kernels_available() && shape_fits(g)
 }
@@ -166,14 +167,28 @@ impl Plan {
         }
     }
 
-    /// The planes the taps read for one image: the image itself at stride 1, else its
-    /// phase planes written to `phases` (of [`Self::phase_len`] floats).
-    fn planes<'a>(&self, g: &ConvGeometry, image: &'a [f32], phases: &'a mut [f32]) -> &'a [f32] {
+    /// Scratch one image needs: its phase planes, then a wide buffer of `c_out` channels
+    /// (the wide output, or the weight gradient's channels-last output gradient).
+    fn scratch_len(&self, g: &ConvGeometry) -> usize {
+        self.phase_len(g) + g.c_out * self.wide_len
+    }
+
+    /// Splits `scratch` (of [`Self::scratch_len`] floats) for one image: the planes the
+    /// taps read (the image itself at stride 1, else its phase planes, written here) and
+    /// the wide buffer.
+    fn prepare<'a>(
+        &self,
+        g: &ConvGeometry,
+        image: &'a [f32],
+        scratch: &'a mut [f32],
+    ) -> (&'a [f32], &'a mut [f32]) {
+        let (phases, wide) = scratch.split_at_mut(self.phase_len(g));
+        let wide = &mut wide[..g.c_out * self.wide_len];
         if self.stride == 1 {
-            image
+            (image, wide)
         } else {
             self.split_phases(g, image, phases);
-            phases
+            (phases, wide)
         }
     }
 

@@ -36,7 +36,7 @@ impl WeightGrad {
 
     /// Scratch one image needs: phase planes and the channels-last output gradient.
     pub(in crate::conv) fn scratch_len(&self, g: &ConvGeometry) -> usize {
-        self.plan.phase_len(g) + g.c_out * self.plan.wide_len
+        self.plan.scratch_len(g)
     }
 
     /// Floats of the transposed sums [`Self::image`] adds to (`[taps][c_out]`).
@@ -72,41 +72,27 @@ impl WeightGrad {
         db: &mut [f32],
         scratch: &mut [f32],
     ) {
-        let (phases, wide) = scratch.split_at_mut(self.plan.phase_len(g));
-        let planes = self.plan.planes(g, image, phases);
-        let wide = &mut wide[..g.c_out * self.plan.wide_len];
-        self.widen(g, dy, y, wide, db);
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU has AVX-512F (asserted just above).
-        unsafe {
-            avx512::image(&self.plan, planes, wide, sums);
-        }
-    }
-
-    /// Lays the (masked) output gradient out wide and channels-last, `[wide_len][c_out]`
-    /// with zeros in the extra columns, and adds each channel's sum to `db`.
-    fn widen(
-        &self,
-        g: &ConvGeometry,
-        dy: &[f32],
-        y: Option<&[f32]>,
-        wide: &mut [f32],
-        db: &mut [f32],
-    ) {
-        let c_out = g.c_out;
-        // Checked by `applies`; the kernel runs only here.
+        let (planes, wide) = self.plan.prepare(g, image, scratch);
+        // Checked by `applies`; the kernels run only here.
         assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has AVX-512F (asserted just above).
         unsafe {
             avx512::widen(g, &self.plan, dy, y, wide);
+            avx512::image(&self.plan, planes, wide, sums);
         }
-        let mut lanes = vec![0.0f32; c_out];
-        for row in wide.chunks(c_out) {
-            lanes.iter_mut().zip(row).for_each(|(s, v)| *s += v);
-        }
-        db.iter_mut().zip(&lanes).for_each(|(d, s)| *d += s);
+        add_channel_sums(wide, db);
     }
+}
+
+/// Adds each channel's sum over the positions of the channels-last gradient `wide`
+/// (`[positions][c_out]`) to `db`: the bias gradient.
+fn add_channel_sums(wide: &[f32], db: &mut [f32]) {
+    let mut sums = vec![0.0f32; db.len()];
+    for row in wide.chunks(db.len()) {
+        sums.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+    }
+    db.iter_mut().zip(&sums).for_each(|(d, s)| *d += s);
 }
 
 #[cfg(target_arch = "x86_64")]
