@@ -2,11 +2,15 @@
 //! Simoun agent, whose update reads like Eq. 2:
 //! `L = L_tran + L_con + L_re + L_Q + L_pi`.
 
+pub mod adam;
 pub mod agent;
 pub mod config;
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+mod host_ops;
 pub mod soft_update;
 pub mod temperature;
 
+pub use adam::{FusedAdam, Moments};
 pub use agent::{Agent, AgentSnapshot, BatchTensors, SnapshotError, UpdateStats};
 pub use config::{AgentConfig, ConfigError, EncoderSettings, LossSwitches};
 pub use soft_update::soft_update;

@@ -1,5 +1,8 @@
 //! The SAC core learns, the Simoun update runs end to end, and targets move by momentum.
 
+// burn marks ndarray deprecated; it stays one of our supported CPU backends.
+#![allow(deprecated)]
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::{Device, Tensor};
 use rand::{Rng, SeedableRng, rngs::StdRng};
@@ -21,16 +24,37 @@ fn params<M: Module>(m: &M) -> Vec<f32> {
 
 #[test]
 fn soft_update_blends_parameters() {
-    let device = Device::flex();
-    device.seed(1);
-    let online = MlpConfig::new(3, 2).with_d_hidden(4).init(&device);
-    let target = MlpConfig::new(3, 2).with_d_hidden(4).init(&device);
-    let (o, t) = (params(&online), params(&target));
-    let half = params(&soft_update(&online, target.clone(), 0.5));
-    for i in 0..o.len() {
-        assert!((half[i] - 0.5 * (o[i] + t[i])).abs() < 1e-6);
+    for device in [Device::flex(), Device::flex().autodiff(), Device::ndarray()] {
+        device.seed(1);
+        // A 256 x 256 layer: the host blend splits it into several chunks.
+        let net = || MlpConfig::new(3, 2).with_d_hidden(256).init(&device);
+        let (online, target) = (net(), net());
+        let (o, t) = (params(&online), params(&target));
+        let tau = 0.05;
+        let blended = soft_update(&online, target.clone(), tau);
+        let b = params(&blended);
+        for i in 0..o.len() {
+            let want = tau * f64::from(o[i]) + (1.0 - tau) * f64::from(t[i]);
+            assert!(
+                (f64::from(b[i]) - want).abs() < 1e-6,
+                "{device:?} element {i}"
+            );
+        }
+        assert!(o.iter().zip(&t).any(|(x, y)| (x - y).abs() > 1e-3));
+        let mut autodiff = true;
+        struct Flags<'a>(&'a mut bool, bool);
+        impl ModuleVisitor for Flags<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                *self.0 &= p.val().is_autodiff() == self.1;
+            }
+        }
+        blended.visit(&mut Flags(&mut autodiff, device.is_autodiff()));
+        assert!(
+            autodiff,
+            "{device:?}: the target keeps its autodiff association"
+        );
+        assert_eq!(params(&soft_update(&online, target, 1.0)), o);
     }
-    assert_eq!(params(&soft_update(&online, target, 1.0)), o);
 }
 
 #[test]

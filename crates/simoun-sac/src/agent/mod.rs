@@ -4,12 +4,12 @@ mod snapshot;
 
 pub use snapshot::{AgentSnapshot, SnapshotError};
 
+use crate::adam::{FusedAdam, Moments};
 use crate::config::{AgentConfig, ConfigError};
 use crate::soft_update::soft_update;
 use crate::temperature::Temperature;
 use burn::module::Module;
-use burn::optim::ModuleOptimizer;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::Gradients;
 use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -122,11 +122,13 @@ impl Agent {
     ) -> Result<Self, ConfigError> {
         config.validate()?;
         device.seed(seed);
-        let adam = |beta1: f32| {
-            AdamConfig::new()
-                .with_beta_1(beta1)
-                .with_epsilon(1e-8)
-                .init()
+        let adam = |beta_1: f32| {
+            FusedAdam::new(Moments {
+                beta_1,
+                beta_2: 0.999,
+                epsilon: 1e-8,
+            })
+            .init()
         };
         let (encoders, d_state, d_feature) = match &config.encoder {
             Some(e) => {
