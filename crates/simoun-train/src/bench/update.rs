@@ -36,6 +36,10 @@ pub struct UpdateBenchArgs {
     pub size: usize,
     /// Timed repetitions after the warm-ups.
     pub repeats: usize,
+    /// Whole measurements (every variant and the reference) run one after another; the
+    /// table gives the median over rounds and each ratio's spread, so a noisy neighbour
+    /// shows as a range instead of passing as a result.
+    pub rounds: usize,
     /// Also time burn's own conv on ndarray (about 20 s per encoder step at batch 128).
     pub slow_references: bool,
     /// Time only the default training variant (for profiling).
@@ -238,12 +242,122 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
     serde_json::from_str(line).map_err(|e| format!("unreadable reference output `{line}`: {e}"))
 }
 
-/// Runs every measurement and prints the table with ratios to PyTorch.
+/// One row of the table: a part and the variant that runs it.
+struct Row {
+    label: String,
+    key: String,
+    variant: Variant,
+}
+
+/// The figures of one round.
+struct Round {
+    /// Ours, row by row (ms).
+    ours: Vec<f64>,
+    /// The reference as shipped and with our allocator settings.
+    reference: Result<serde_json::Value, String>,
+    tuned: Result<serde_json::Value, String>,
+}
+
+fn reference_ms(r: &Result<serde_json::Value, String>, key: &str) -> Option<f64> {
+    r.as_ref()
+        .ok()
+        .and_then(|v| v.get(key))
+        .and_then(|v| v.as_f64())
+}
+
+/// Every row and the reference once.
+fn measure_round(args: &UpdateBenchArgs, rows: &[Row]) -> Result<Round> {
+    let (reference, tuned) = if args.skip_reference {
+        let why = Err("skipped (--skip-reference true)".to_string());
+        (why.clone(), why)
+    } else {
+        (pytorch(args, false), pytorch(args, true))
+    };
+    let mut ours = Vec::with_capacity(rows.len());
+    for row in rows {
+        set_conv_implementation(row.variant.conv);
+        set_direct_kernels(row.variant.direct);
+        let device = row.variant.device()?;
+        ours.push(if row.key == "encoder" {
+            time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
+        } else {
+            let batch = row
+                .key
+                .trim_start_matches("update_b")
+                .parse()
+                .context("batch")?;
+            time_full_update(&device, batch, args.size, args.repeats)?
+        });
+    }
+    set_conv_implementation(ConvImplementation::Auto);
+    set_direct_kernels(true);
+    Ok(Round {
+        ours,
+        reference,
+        tuned,
+    })
+}
+
+/// The rows to time, parts in table order, the default variant first in each.
+fn rows(args: &UpdateBenchArgs) -> Vec<Row> {
+    let mut parts: Vec<(String, String)> = vec![(
+        format!("encoder step b{}", args.encoder_batch),
+        "encoder".to_string(),
+    )];
+    for b in &args.batches {
+        parts.push((format!("full update b{b}"), format!("update_b{b}")));
+    }
+    let mut all = variants(args.slow_references);
+    if let Some(backend) = &args.backend {
+        all.retain(|v| v.backend == backend);
+    }
+    if args.only_default {
+        all.truncate(1);
+    }
+    parts
+        .into_iter()
+        .flat_map(|(label, key)| {
+            all.iter().map(move |&variant| Row {
+                label: label.clone(),
+                key: key.clone(),
+                variant,
+            })
+        })
+        .collect()
+}
+
+/// The median ratio over rounds, and its range when there are several rounds.
+fn ratio_over_rounds(pairs: &[(f64, Option<f64>)]) -> String {
+    let ratios: Vec<f64> = pairs
+        .iter()
+        .filter_map(|&(ms, t)| t.map(|t| ms / t))
+        .collect();
+    if ratios.len() < pairs.len() || ratios.is_empty() {
+        return "-".to_string();
+    }
+    let (lo, hi) = ratios
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+    let mid = median(ratios.clone());
+    if ratios.len() == 1 {
+        format!("{mid:.2}")
+    } else {
+        format!("{mid:.2} ({lo:.2}-{hi:.2})")
+    }
+}
+
+/// Runs every measurement `rounds` times and prints the table with ratios to PyTorch.
 pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let rounds = args.rounds.max(1);
     println!(
-        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after {WARM_UP} warm-ups",
+        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after {WARM_UP} warm-ups{}",
         args.repeats,
+        if rounds > 1 {
+            format!(", {rounds} rounds: median over rounds (ratio range)")
+        } else {
+            String::new()
+        },
         s = args.size
     );
     let kept = crate::allocator::keep_freed_memory();
@@ -255,75 +369,55 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
             "system defaults (not glibc)"
         }
     );
-    let (reference, tuned) = if args.skip_reference {
-        let why = Err("skipped (--skip-reference true)".to_string());
-        (why.clone(), why)
-    } else {
-        (pytorch(args, false), pytorch(args, true))
-    };
-    let ms_of = |r: &Result<serde_json::Value, String>, key: &str| {
-        r.as_ref()
-            .ok()
-            .and_then(|v| v.get(key))
-            .and_then(|v| v.as_f64())
-    };
-    let mut parts: Vec<(String, String)> = vec![(
-        format!("encoder step b{}", args.encoder_batch),
-        "encoder".to_string(),
-    )];
-    for b in &args.batches {
-        parts.push((format!("full update b{b}"), format!("update_b{b}")));
-    }
+    let rows = rows(args);
+    let measured = (0..rounds)
+        .map(|_| measure_round(args, &rows))
+        .collect::<Result<Vec<_>>>()?;
+    let width = if rounds > 1 { 18 } else { 10 };
     println!(
-        "  {:<22} {:<34} {:>9} {:>10} {:>22}",
+        "  {:<22} {:<34} {:>9} {:>width$} {:>width$}",
         "part", "backend", "ms", "/ PyTorch", "/ PyTorch, our malloc"
     );
-    let ratio = |ms: f64, t: Option<f64>| t.map_or("-".to_string(), |t| format!("{:.2}", ms / t));
-    for (label, key) in &parts {
-        let (torch, torch_tuned) = (ms_of(&reference, key), ms_of(&tuned, key));
-        let mut all = variants(args.slow_references);
-        if let Some(backend) = &args.backend {
-            all.retain(|v| v.backend == backend);
-        }
-        if args.only_default {
-            all.truncate(1);
-        }
-        for variant in all {
-            set_conv_implementation(variant.conv);
-            set_direct_kernels(variant.direct);
-            let device = variant.device()?;
-            let ms = if key == "encoder" {
-                time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
-            } else {
-                let batch = key
-                    .trim_start_matches("update_b")
-                    .parse()
-                    .context("batch")?;
-                time_full_update(&device, batch, args.size, args.repeats)?
-            };
-            println!(
-                "  {label:<22} {:<34} {ms:>9.1} {:>10} {:>22}",
-                variant.name,
-                ratio(ms, torch),
-                ratio(ms, torch_tuned)
-            );
-        }
-        set_conv_implementation(ConvImplementation::Auto);
-        set_direct_kernels(true);
-        for (name, t) in [
-            ("PyTorch (reference, defaults)", torch),
-            ("PyTorch (reference, our malloc)", torch_tuned),
-        ] {
-            let ms = t.map_or("-".to_string(), |t| format!("{t:.1}"));
-            println!("  {label:<22} {name:<34} {ms:>9}");
+    for (i, row) in rows.iter().enumerate() {
+        let pairs = |tuned: bool| -> Vec<(f64, Option<f64>)> {
+            measured
+                .iter()
+                .map(|r| {
+                    let reference = if tuned { &r.tuned } else { &r.reference };
+                    (r.ours[i], reference_ms(reference, &row.key))
+                })
+                .collect()
+        };
+        let ms = median(measured.iter().map(|r| r.ours[i]).collect());
+        println!(
+            "  {:<22} {:<34} {ms:>9.1} {:>width$} {:>width$}",
+            row.label,
+            row.variant.name,
+            ratio_over_rounds(&pairs(false)),
+            ratio_over_rounds(&pairs(true)),
+        );
+        let last_of_part = rows.get(i + 1).is_none_or(|next| next.key != row.key);
+        if last_of_part {
+            for (name, tuned) in [
+                ("PyTorch (reference, defaults)", false),
+                ("PyTorch (reference, our malloc)", true),
+            ] {
+                let times: Option<Vec<f64>> = measured
+                    .iter()
+                    .map(|r| reference_ms(if tuned { &r.tuned } else { &r.reference }, &row.key))
+                    .collect();
+                let ms = times.map_or("-".to_string(), |t| format!("{:.1}", median(t)));
+                println!("  {:<22} {name:<34} {ms:>9}", row.label);
+            }
         }
     }
-    match (&reference, &tuned) {
+    let first = &measured[0];
+    match (&first.reference, &first.tuned) {
         (Err(why), _) | (_, Err(why)) => println!("  PyTorch reference not measured: {why}"),
         (Ok(v), _) => println!(
             "  PyTorch {}, {} threads; \"our malloc\": GLIBC_TUNABLES={GLIBC_TUNABLES}",
             v.get("torch").map_or("?".to_string(), |t| t.to_string()),
-            ms_of(&reference, "threads").unwrap_or(0.0)
+            reference_ms(&first.reference, "threads").unwrap_or(0.0)
         ),
     }
     Ok(())

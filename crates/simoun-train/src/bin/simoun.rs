@@ -23,8 +23,8 @@ commands:
       pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)
   bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
       replay bytes per transition, batch sampling time, and one update for scale
-  bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--slow-references true]
-      [--only-default true] [--backend NAME] [--reference-device cpu|cuda]
+  bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--rounds N]
+      [--slow-references true] [--only-default true] [--backend NAME] [--reference-device cpu|cuda]
       [--skip-reference true]
       one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
@@ -146,6 +146,7 @@ fn bench(args: &[String]) -> Result<()> {
                 "encoder-batch",
                 "size",
                 "repeats",
+                "rounds",
                 "slow-references",
                 "only-default",
                 "backend",
@@ -169,6 +170,10 @@ fn bench(args: &[String]) -> Result<()> {
                 encoder_batch: opts.number("encoder-batch")?.map_or(128, |n| n as usize),
                 size: opts.number("size")?.map_or(84, |n| n as usize),
                 repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
+                rounds: match opts.number("rounds")? {
+                    Some(0) => bail!("--rounds: at least 1 round"),
+                    n => n.map_or(1, |n| n as usize),
+                },
                 slow_references: opts.get("slow-references") == Some("true"),
                 only_default: opts.get("only-default") == Some("true"),
                 backend: match opts.get("backend") {
