@@ -1,7 +1,7 @@
 //! Softmax over the last dimension on raw `f32` buffers, rows in parallel.
 
-use crate::host_tensor::zeros;
-use rayon::prelude::*;
+use crate::host_tensor::written_in_chunks;
+use std::mem::MaybeUninit;
 
 /// Rows per parallel task (the interaction's rows are 49 scores long).
 const ROWS_PER_TASK: usize = 256;
@@ -12,22 +12,21 @@ pub fn forward(x: &[f32], row: usize) -> Vec<f32> {
         row > 0 && x.len().is_multiple_of(row),
         "softmax: ragged rows"
     );
-    let mut y = zeros(x.len());
-    y.par_chunks_mut(row * ROWS_PER_TASK)
-        .zip(x.par_chunks(row * ROWS_PER_TASK))
-        .for_each(|(y, x)| {
-            for (y, x) in y.chunks_mut(row).zip(x.chunks(row)) {
-                let max = x.iter().fold(f32::NEG_INFINITY, |m, v| m.max(*v));
-                let mut sum = 0.0;
-                for (y, x) in y.iter_mut().zip(x) {
-                    *y = (x - max).exp();
-                    sum += *y;
-                }
-                let inv = 1.0 / sum;
-                y.iter_mut().for_each(|v| *v *= inv);
-            }
-        });
-    y
+    let wide = cpu_has_avx512();
+    let task = row * ROWS_PER_TASK;
+    let fill = |(): &mut (), index: usize, y: &mut [MaybeUninit<f32>]| {
+        let x = &x[index * task..][..y.len()];
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: the CPU has AVX-512F (checked above).
+            unsafe { forward_rows_avx512(y, x, row) };
+            return;
+        }
+        let _ = wide;
+        forward_rows(y, x, row);
+    };
+    // SAFETY: `forward_rows` writes every element of its chunk (whole rows).
+    unsafe { written_in_chunks(x.len(), task, || (), fill) }
 }
 
 /// The gradient through the softmax from its output `y`: `y (dy - sum(dy y))` per row.
@@ -37,21 +36,144 @@ pub fn backward(y: &[f32], dy: &[f32], row: usize) -> Vec<f32> {
         dy.len(),
         "softmax backward: output and gradient lengths"
     );
-    let mut dx = zeros(y.len());
-    dx.par_chunks_mut(row * ROWS_PER_TASK)
-        .zip(
-            y.par_chunks(row * ROWS_PER_TASK)
-                .zip(dy.par_chunks(row * ROWS_PER_TASK)),
-        )
-        .for_each(|(dx, (y, dy))| {
-            for ((dx, y), dy) in dx.chunks_mut(row).zip(y.chunks(row)).zip(dy.chunks(row)) {
-                let dot: f32 = y.iter().zip(dy).map(|(y, g)| y * g).sum();
-                for ((d, y), g) in dx.iter_mut().zip(y).zip(dy) {
-                    *d = y * (g - dot);
-                }
-            }
-        });
-    dx
+    let wide = cpu_has_avx512();
+    let task = row * ROWS_PER_TASK;
+    let fill = |(): &mut (), index: usize, dx: &mut [MaybeUninit<f32>]| {
+        let (y, dy) = (
+            &y[index * task..][..dx.len()],
+            &dy[index * task..][..dx.len()],
+        );
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: the CPU has AVX-512F (checked above).
+            unsafe { backward_rows_avx512(dx, y, dy, row) };
+            return;
+        }
+        let _ = wide;
+        backward_rows(dx, y, dy, row);
+    };
+    // SAFETY: `backward_rows` writes every element of its chunk (whole rows).
+    unsafe { written_in_chunks(y.len(), task, || (), fill) }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn cpu_has_avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn cpu_has_avx512() -> bool {
+    false
+}
+
+/// [`forward_rows`] compiled for AVX-512 (16 lanes instead of the baseline's 4).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn forward_rows_avx512(y: &mut [MaybeUninit<f32>], x: &[f32], row: usize) {
+    forward_rows(y, x, row);
+}
+
+/// [`backward_rows`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn backward_rows_avx512(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize) {
+    backward_rows(dx, y, dy, row);
+}
+
+/// Lanes of the partial sums and maxima: written so the compiler keeps them in vector
+/// registers (a single running sum is a serial chain).
+const PARTS: usize = 16;
+
+/// Writes every element of `out` with `value(i)`, then views it as initialised.
+#[inline(always)]
+fn filled(out: &mut [MaybeUninit<f32>], value: impl Fn(usize) -> f32) -> &mut [f32] {
+    for (i, slot) in out.iter_mut().enumerate() {
+        slot.write(value(i));
+    }
+    // SAFETY: every element was written just above; `MaybeUninit<f32>` has `f32`'s layout.
+    unsafe { &mut *(std::ptr::from_mut(out) as *mut [f32]) }
+}
+
+/// Softmax of each row of `x` into `y`, every element written; the loops are
+/// branch-free and vectorise.
+#[inline(always)]
+fn forward_rows(y: &mut [MaybeUninit<f32>], x: &[f32], row: usize) {
+    for (y, x) in y.chunks_mut(row).zip(x.chunks(row)) {
+        let max = lane_fold(x, f32::NEG_INFINITY, |m, v| if v > m { v } else { m });
+        let y = filled(y, |i| exp_nonpositive(x[i] - max));
+        let inv = 1.0 / lane_fold(y, 0.0, |s, v| s + v);
+        y.iter_mut().for_each(|v| *v *= inv);
+    }
+}
+
+/// `y (dy - sum(dy y))` of each row, every element of `dx` written.
+#[inline(always)]
+fn backward_rows(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize) {
+    for ((dx, y), dy) in dx.chunks_mut(row).zip(y.chunks(row)).zip(dy.chunks(row)) {
+        let dot = lane_dot(y, dy);
+        filled(dx, |i| y[i] * (dy[i] - dot));
+    }
+}
+
+/// `sum(a b)` in [`PARTS`] independent lanes.
+#[inline(always)]
+fn lane_dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; PARTS];
+    let (chunks_a, rest_a) = a.as_chunks::<PARTS>();
+    let (chunks_b, rest_b) = b.as_chunks::<PARTS>();
+    for (ca, cb) in chunks_a.iter().zip(chunks_b) {
+        for ((l, x), y) in lanes.iter_mut().zip(ca).zip(cb) {
+            *l += x * y;
+        }
+    }
+    let rest: f32 = rest_a.iter().zip(rest_b).map(|(x, y)| x * y).sum();
+    lanes.iter().sum::<f32>() + rest
+}
+
+/// `f` folded over `values` in [`PARTS`] independent lanes, then across the lanes.
+#[inline(always)]
+fn lane_fold(values: &[f32], init: f32, f: impl Fn(f32, f32) -> f32 + Copy) -> f32 {
+    let mut lanes = [init; PARTS];
+    let (chunks, rest) = values.as_chunks::<PARTS>();
+    for chunk in chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *l = f(*l, *v);
+        }
+    }
+    let mut acc = rest.iter().fold(init, |a, v| f(a, *v));
+    for l in lanes {
+        acc = f(acc, l);
+    }
+    acc
+}
+
+/// `exp(x)` for `x <= 0` (softmax's shifted scores), within 2 ulp of the exact value
+/// above `-87` (below it the result is about 1e-38 rather than smaller: nothing next to
+/// the row maximum's 1). Cephes' range reduction and polynomial, written without
+/// branches or library calls so the loops around it vectorise.
+#[inline(always)]
+fn exp_nonpositive(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    /// ln 2 split in two, so `x - n ln 2` loses no bits.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    /// Adding and subtracting 1.5 * 2^23 rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    // A NaN fails both comparisons below and stays NaN.
+    let x = if x < -87.3 { -87.3 } else { x };
+    let x = if x > 0.0 { 0.0 } else { x };
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.987_569_2e-4;
+    let p = p * r + 1.398_2e-3;
+    let p = p * r + 8.333_452e-3;
+    let p = p * r + 4.166_579_6e-2;
+    let p = p * r + 1.666_666_5e-1;
+    let p = p * r + 0.5;
+    let e = p * r * r + r + 1.0;
+    // 2^n from its exponent bits (n in [-126, 0]).
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    e * scale
 }
 
 #[cfg(test)]
@@ -75,6 +197,51 @@ mod tests {
         // Large values do not overflow: the row maximum is subtracted.
         let big = forward(&[1000.0, 1000.0], 2);
         assert_eq!(big, vec![0.5, 0.5]);
+    }
+
+    /// Against softmax computed in f64 with the library's `exp`, for row lengths around
+    /// the vector width and scores spread over the whole float range used.
+    #[test]
+    fn forward_matches_f64_softmax() {
+        for row in [1, 3, 15, 16, 17, 49, 100] {
+            let x: Vec<f32> = (0..row * 300)
+                .map(|i| ((i as u32).wrapping_mul(2654435761) % 20_000) as f32 / 100.0 - 100.0)
+                .collect();
+            let y = forward(&x, row);
+            for (got, x) in y.chunks(row).zip(x.chunks(row)) {
+                let max = x
+                    .iter()
+                    .fold(f64::NEG_INFINITY, |m, v| m.max(f64::from(*v)));
+                let e: Vec<f64> = x.iter().map(|v| (f64::from(*v) - max).exp()).collect();
+                let sum: f64 = e.iter().sum();
+                for (g, e) in got.iter().zip(&e) {
+                    let want = e / sum;
+                    assert!(
+                        (f64::from(*g) - want).abs() <= 1e-6 * want + 1e-30,
+                        "row {row}: {g} vs {want}"
+                    );
+                }
+            }
+        }
+        let nan = forward(&[0.0, f32::NAN, 1.0], 3);
+        assert!(nan.iter().any(|v| v.is_nan()), "NaN scores are not hidden");
+    }
+
+    /// The exponential itself, near 0, at the clamp, and at integers (where the range
+    /// reduction switches).
+    #[test]
+    fn exp_is_within_two_ulp() {
+        for i in 0..=87_000 {
+            let x = -(i as f32) / 1000.0;
+            let (got, want) = (exp_nonpositive(x), f64::from(x).exp());
+            let ulp = f64::from(f32::EPSILON) * want;
+            assert!(
+                (f64::from(got) - want).abs() <= 2.0 * ulp,
+                "exp({x}) = {got}, want {want}"
+            );
+        }
+        assert!(exp_nonpositive(-1000.0) < 2e-38);
+        assert_eq!(exp_nonpositive(0.0), 1.0);
     }
 
     /// The Jacobian-vector product against central differences of the forward pass.
