@@ -43,18 +43,49 @@ pub fn matmul_strided(
     (rhs_rs, rhs_cs): (usize, usize),
     parallelism: Parallelism,
 ) {
+    // SAFETY: `dst` is a live, exclusively borrowed slice of `dst.len()` initialised
+    // floats.
+    unsafe {
+        gemm_raw(
+            (m, n, k),
+            (dst.as_mut_ptr(), dst.len()),
+            (dst_rs, dst_cs),
+            accumulate,
+            (lhs, (lhs_rs, lhs_cs)),
+            (rhs, (rhs_rs, rhs_cs)),
+            parallelism,
+        );
+    }
+}
+
+/// The GEMM behind [`matmul_strided`] and [`matmul_uninit`] on a destination pointer.
+///
+/// # Safety
+/// `dst` must point to `dst_len` floats that nothing else accesses during the call; they
+/// may be uninitialised only when `accumulate` is off.
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_raw(
+    (m, n, k): (usize, usize, usize),
+    (dst, dst_len): (*mut f32, usize),
+    (dst_rs, dst_cs): (usize, usize),
+    accumulate: bool,
+    (lhs, (lhs_rs, lhs_cs)): (&[f32], (usize, usize)),
+    (rhs, (rhs_rs, rhs_cs)): (&[f32], (usize, usize)),
+    parallelism: Parallelism,
+) {
     if m == 0 || n == 0 {
         return;
     }
     assert!(
-        dst.len() > (m - 1) * dst_rs + (n - 1) * dst_cs,
+        dst_len > (m - 1) * dst_rs + (n - 1) * dst_cs,
         "gemm destination too small"
     );
     if k == 0 {
         if !accumulate {
             for r in 0..m {
                 for c in 0..n {
-                    dst[r * dst_rs + c * dst_cs] = 0.0;
+                    // SAFETY: inside the `dst_len` floats (asserted above).
+                    unsafe { dst.add(r * dst_rs + c * dst_cs).write(0.0) };
                 }
             }
         }
@@ -68,15 +99,16 @@ pub fn matmul_strided(
         rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
         "gemm rhs too small"
     );
-    // SAFETY: the asserts above keep every index the strides reach inside the slices, and
-    // `dst` is borrowed mutably, so it aliases neither operand. Overlapping dst strides are
-    // not used by our callers (each (row, col) maps to its own element).
+    // SAFETY: the asserts above keep every index the strides reach inside the slices and
+    // the destination, which nothing else accesses (the caller's promise), so it aliases
+    // neither operand; with `accumulate` off gemm stores every destination element and
+    // loads none. Overlapping dst strides are not used by our callers.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             dst_cs as isize,
             dst_rs as isize,
             accumulate,
@@ -94,4 +126,38 @@ pub fn matmul_strided(
             parallelism,
         );
     }
+}
+
+/// [`matmul`] (`accumulate` off) into memory not yet initialised: the product is written
+/// to every element of `dst`, which is `m x n` row-major, and nothing is read from it, so
+/// an output buffer needs no zeroing first.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_uninit<'a>(
+    (m, n, k): (usize, usize, usize),
+    dst: &'a mut [std::mem::MaybeUninit<f32>],
+    lhs: &[f32],
+    lhs_strides: (usize, usize),
+    rhs: &[f32],
+    rhs_strides: (usize, usize),
+    parallelism: Parallelism,
+) -> &'a mut [f32] {
+    assert_eq!(dst.len(), m * n, "gemm destination is not m x n");
+    if m == 0 || n == 0 {
+        return &mut [];
+    }
+    // SAFETY: `dst` is exclusively borrowed, `m x n` floats; with `accumulate` off they are
+    // written, never read (for `k = 0` too: zeros are stored).
+    unsafe {
+        gemm_raw(
+            (m, n, k),
+            (dst.as_mut_ptr().cast::<f32>(), dst.len()),
+            (n, 1),
+            false,
+            (lhs, lhs_strides),
+            (rhs, rhs_strides),
+            parallelism,
+        );
+    }
+    // SAFETY: every element was written above; `MaybeUninit<f32>` has `f32`'s layout.
+    unsafe { &mut *(std::ptr::from_mut(dst) as *mut [f32]) }
 }

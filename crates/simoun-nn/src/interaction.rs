@@ -16,9 +16,9 @@
 //! Keys and values are average-pooled to about `pool_to x pool_to` positions (**[R]**):
 //! full `N x N` attention over DMControl's 35x35 maps would take 1.5 M scores per sample.
 
+use crate::attention::attention;
 use crate::conv::ValidConv2d;
 use crate::init;
-use crate::softmax::softmax_last_dim;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::pool::AvgPool2dConfig;
@@ -167,12 +167,21 @@ impl Interaction {
             let [b, c, h, w] = current.dims();
             let pooled_m = self.pool(motion.clone());
             let pooled_a = self.pool(current.clone());
-            let q = x.query_a.forward(current.clone());
-            let k = x.key_m.forward(pooled_m.clone());
-            let scores = self.scores(q, k);
-            let from_m =
-                Self::apply(scores.clone(), x.value_m.forward(pooled_m)).reshape([b, c, h, w]);
-            let appearance = Self::attended_appearance(x, scores, pooled_a, current);
+            // One attention for both value maps: the weights are shared.
+            let values = Tensor::cat(
+                vec![
+                    x.value_m.forward(pooled_m.clone()),
+                    x.value_a.forward(pooled_a),
+                ],
+                1,
+            );
+            let attended = self.attend(
+                x.query_a.forward(current.clone()),
+                x.key_m.forward(pooled_m),
+                values,
+            );
+            let from_m = attended.clone().narrow(1, 0, c).reshape([b, c, h, w]);
+            let appearance = Self::attended_appearance(current, attended.narrow(1, c, c));
             return (motion + from_m, appearance);
         }
         (motion, current)
@@ -188,12 +197,12 @@ impl Interaction {
             return Self::gated(s, motion, current, beta.reshape([1, 1, 1, 1]));
         }
         if let Some(x) = &self.cross {
-            let pooled_a = self.pool(current.clone());
-            let scores = self.scores(
+            let attended = self.attend(
                 x.query_a.forward(current.clone()),
                 x.key_m.forward(self.pool(motion)),
+                x.value_a.forward(self.pool(current.clone())),
             );
-            return Self::attended_appearance(x, scores, pooled_a, current);
+            return Self::attended_appearance(current, attended);
         }
         current
     }
@@ -205,14 +214,10 @@ impl Interaction {
     }
 
     /// Cross-attention's appearance map: `F^a + V^a X` for the attention weights `scores`.
-    fn attended_appearance(
-        x: &CrossAttention,
-        scores: Tensor<3>,
-        pooled_a: Tensor<4>,
-        current: Tensor<4>,
-    ) -> Tensor<4> {
-        let [b, c, h, w] = current.dims();
-        current + Self::apply(scores, x.value_a.forward(pooled_a)).reshape([b, c, h, w])
+    /// `F^a + V^a X`: the appearance map plus its attended values `[B, C, N]`.
+    fn attended_appearance(current: Tensor<4>, attended: Tensor<3>) -> Tensor<4> {
+        let dims = current.dims();
+        current + attended.reshape(dims)
     }
 
     fn pool(&self, map: Tensor<4>) -> Tensor<4> {
@@ -227,19 +232,14 @@ impl Interaction {
 
     /// Softmax attention weights `[B, N, Np]` of queries `[B, d, h, w]` over keys
     /// `[B, d, hp, wp]`, scaled by `1 / sqrt(d)`.
-    fn scores(&self, q: Tensor<4>, k: Tensor<4>) -> Tensor<3> {
-        let q = q.flatten::<3>(2, 3).swap_dims(1, 2);
-        let k = k.flatten::<3>(2, 3);
-        softmax_last_dim(q.matmul(k).div_scalar((self.key_dim as f64).sqrt()))
-    }
-
-    /// Weighted values: `[B, N, Np] x [B, C, hp, wp] -> [B, C, N]`.
-    fn apply(scores: Tensor<3>, v: Tensor<4>) -> Tensor<3> {
-        let v = v.flatten::<3>(2, 3);
-        v.matmul(scores.swap_dims(1, 2))
-    }
-
+    /// `V softmax(Q^T K / sqrt(d))^T` over the maps' positions: `[B, C, N]`.
     fn attend(&self, q: Tensor<4>, k: Tensor<4>, v: Tensor<4>) -> Tensor<3> {
-        Self::apply(self.scores(q, k), v)
+        let scale = 1.0 / (self.key_dim as f64).sqrt();
+        attention(
+            q.flatten::<3>(2, 3),
+            k.flatten::<3>(2, 3),
+            v.flatten::<3>(2, 3),
+            scale,
+        )
     }
 }

@@ -7,6 +7,7 @@
 //! SAC's heads on that state.
 
 pub mod actor;
+pub mod attention;
 pub mod conv;
 pub mod critic;
 pub mod dense;

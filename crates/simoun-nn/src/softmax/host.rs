@@ -56,6 +56,39 @@ pub fn backward(y: &[f32], dy: &[f32], row: usize) -> Vec<f32> {
     unsafe { written_in_chunks(y.len(), task, || (), fill) }
 }
 
+/// Softmax of `scale x` along each row of `rows`, in place, on this thread (for host ops
+/// that hold the scores in their own buffer and run batch items in parallel).
+pub(crate) fn scaled_in_place(rows: &mut [f32], row: usize, scale: f32) {
+    assert!(
+        row > 0 && rows.len().is_multiple_of(row) && scale > 0.0,
+        "softmax: ragged rows or a scale that is not positive"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if cpu_has_avx512() {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        unsafe { scaled_rows_in_place_avx512(rows, row, scale) };
+        return;
+    }
+    scaled_rows_in_place(rows, row, scale);
+}
+
+/// The gradient with respect to the scores `x` of [`scaled_in_place`] from its output
+/// `y`, written over the output gradient `grad`: `scale y (grad - sum(grad y))` per row.
+pub(crate) fn scaled_grad_in_place(grad: &mut [f32], y: &[f32], row: usize, scale: f32) {
+    assert_eq!(
+        grad.len(),
+        y.len(),
+        "softmax backward: output and gradient lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if cpu_has_avx512() {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        unsafe { scaled_grad_rows_in_place_avx512(grad, y, row, scale) };
+        return;
+    }
+    scaled_grad_rows_in_place(grad, y, row, scale);
+}
+
 #[cfg(target_arch = "x86_64")]
 fn cpu_has_avx512() -> bool {
     std::arch::is_x86_feature_detected!("avx512f")
@@ -78,6 +111,20 @@ fn forward_rows_avx512(y: &mut [MaybeUninit<f32>], x: &[f32], row: usize) {
 #[target_feature(enable = "avx512f")]
 fn backward_rows_avx512(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize) {
     backward_rows(dx, y, dy, row);
+}
+
+/// [`scaled_rows_in_place`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn scaled_rows_in_place_avx512(rows: &mut [f32], row: usize, scale: f32) {
+    scaled_rows_in_place(rows, row, scale);
+}
+
+/// [`scaled_grad_rows_in_place`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn scaled_grad_rows_in_place_avx512(grad: &mut [f32], y: &[f32], row: usize, scale: f32) {
+    scaled_grad_rows_in_place(grad, y, row, scale);
 }
 
 /// Lanes of the partial sums and maxima: written so the compiler keeps them in vector
@@ -112,6 +159,30 @@ fn backward_rows(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize)
     for ((dx, y), dy) in dx.chunks_mut(row).zip(y.chunks(row)).zip(dy.chunks(row)) {
         let dot = lane_dot(y, dy);
         filled(dx, |i| y[i] * (dy[i] - dot));
+    }
+}
+
+/// Softmax of `scale x` of each row, in place (`scale > 0`, so the maximum of `x` is
+/// the maximum of `scale x`).
+#[inline(always)]
+fn scaled_rows_in_place(rows: &mut [f32], row: usize, scale: f32) {
+    for y in rows.chunks_mut(row) {
+        let max = lane_fold(y, f32::NEG_INFINITY, |m, v| if v > m { v } else { m });
+        y.iter_mut()
+            .for_each(|v| *v = exp_nonpositive((*v - max) * scale));
+        let inv = 1.0 / lane_fold(y, 0.0, |s, v| s + v);
+        y.iter_mut().for_each(|v| *v *= inv);
+    }
+}
+
+/// `scale y (grad - sum(grad y))` of each row, over `grad`.
+#[inline(always)]
+fn scaled_grad_rows_in_place(grad: &mut [f32], y: &[f32], row: usize, scale: f32) {
+    for (g, y) in grad.chunks_mut(row).zip(y.chunks(row)) {
+        let dot = lane_dot(y, g);
+        for (g, y) in g.iter_mut().zip(y) {
+            *g = scale * y * (*g - dot);
+        }
     }
 }
 

@@ -1,4 +1,5 @@
-//! Softmax over the last dimension, the attention weights of the [`crate::interaction`].
+//! Softmax over the last dimension. Its row kernels also serve [`crate::attention`], which
+//! runs them in place on the scores it holds.
 //!
 //! On the CPU backends forward and backward run on host buffers with rows in parallel
 //! ([`host`]; burn's softmax is a chain of five whole-tensor ops, each on one thread on
