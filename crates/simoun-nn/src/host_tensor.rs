@@ -12,20 +12,35 @@ use burn::tensor::{DType, TensorData};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
-/// Whether the host ops serve `device`: flex or ndarray, with or without autodiff.
-pub fn host_ops_serve(device: &Device) -> bool {
-    fn serves(device: &DispatchDevice) -> bool {
+/// The CPU backends the host ops run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HostBackend {
+    /// burn's flex backend.
+    Flex,
+    /// burn's ndarray backend.
+    NdArray,
+}
+
+/// Which host-op backend `device` is (with or without autodiff), where this crate was
+/// built with that backend's feature; `None` for every other device.
+pub fn host_backend(device: &Device) -> Option<HostBackend> {
+    fn of(device: &DispatchDevice) -> Option<HostBackend> {
         match device {
             #[cfg(feature = "flex")]
-            DispatchDevice::Flex(_) => true,
+            DispatchDevice::Flex(_) => Some(HostBackend::Flex),
             #[cfg(feature = "ndarray")]
-            DispatchDevice::NdArray(_) => true,
-            DispatchDevice::Autodiff(inner) => serves(&inner.clone().inner()),
+            DispatchDevice::NdArray(_) => Some(HostBackend::NdArray),
+            DispatchDevice::Autodiff(inner) => of(&inner.clone().inner()),
             #[allow(unreachable_patterns)]
-            _ => false,
+            _ => None,
         }
     }
-    serves(device.as_dispatch())
+    of(device.as_dispatch())
+}
+
+/// Whether the host ops serve `device`: flex or ndarray, with or without autodiff.
+pub fn host_ops_serve(device: &Device) -> bool {
+    host_backend(device).is_some()
 }
 
 /// Read access to a float tensor's values as one contiguous `f32` slice.

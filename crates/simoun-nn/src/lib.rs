@@ -9,6 +9,7 @@
 pub mod actor;
 pub mod attention;
 pub mod conv;
+mod cpu;
 pub mod critic;
 pub mod dense;
 pub mod dual_path;

@@ -2,23 +2,16 @@
 //! serve: flex and ndarray, each only where this crate's own feature of that name is on
 //! (the host-op implementations are compiled per feature).
 
-use burn::backend::DispatchDevice;
 use burn::tensor::Device;
+use simoun_nn::host_tensor::{HostBackend, host_backend};
 
 /// Whether this crate's host ops run on `device` (with or without autodiff).
 pub(crate) fn served(device: &Device) -> bool {
-    fn serves(device: &DispatchDevice) -> bool {
-        match device {
-            #[cfg(feature = "flex")]
-            DispatchDevice::Flex(_) => true,
-            #[cfg(feature = "ndarray")]
-            DispatchDevice::NdArray(_) => true,
-            DispatchDevice::Autodiff(inner) => serves(&inner.clone().inner()),
-            #[allow(unreachable_patterns)]
-            _ => false,
-        }
+    match host_backend(device) {
+        Some(HostBackend::Flex) => cfg!(feature = "flex"),
+        Some(HostBackend::NdArray) => cfg!(feature = "ndarray"),
+        None => false,
     }
-    serves(device.as_dispatch())
 }
 
 /// `len` floats in each of `N` fresh buffers, written chunk by chunk on all threads:

@@ -3,24 +3,14 @@
 // burn marks ndarray deprecated; it stays one of our supported CPU backends.
 #![allow(deprecated)]
 
+mod common;
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::{Device, Tensor};
+use common::params;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use simoun_nn::MlpConfig;
 use simoun_sac::{Agent, AgentConfig, EncoderSettings, soft_update};
-
-fn params<M: Module>(m: &M) -> Vec<f32> {
-    struct Grab(Vec<f32>);
-    impl ModuleVisitor for Grab {
-        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
-            self.0
-                .extend(p.val().into_data().try_to_vec::<f32>().unwrap());
-        }
-    }
-    let mut g = Grab(Vec::new());
-    m.visit(&mut g);
-    g.0
-}
 
 #[test]
 fn soft_update_blends_parameters() {

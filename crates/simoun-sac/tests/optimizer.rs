@@ -3,10 +3,12 @@
 
 #![allow(deprecated)]
 
-use burn::module::{Module, ModuleVisitor, Param};
+mod common;
+
 use burn::nn::{Linear, LinearConfig};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
+use common::params;
 use simoun_sac::{FusedAdam, Moments};
 
 const MOMENTS: Moments = Moments {
@@ -21,19 +23,6 @@ fn burn_adam() -> ModuleOptimizer {
         .with_beta_2(MOMENTS.beta_2)
         .with_epsilon(MOMENTS.epsilon)
         .init()
-}
-
-fn params<M: Module>(m: &M) -> Vec<f32> {
-    struct Grab(Vec<f32>);
-    impl ModuleVisitor for Grab {
-        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
-            self.0
-                .extend(p.val().into_data().try_to_vec::<f32>().unwrap());
-        }
-    }
-    let mut g = Grab(Vec::new());
-    m.visit(&mut g);
-    g.0
 }
 
 /// A layer of 300 x 200 weights: more than one of the fused pass's chunks.

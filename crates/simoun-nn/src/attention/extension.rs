@@ -29,29 +29,27 @@ pub trait HostAttentionOps: Backend {
     ) -> FloatTensor<Self>;
 }
 
-#[cfg(feature = "flex")]
-impl HostAttentionOps for burn::backend::Flex {
-    fn host_attention(
-        q: FloatTensor<Self>,
-        k: FloatTensor<Self>,
-        v: FloatTensor<Self>,
-        scale: f32,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&q, &k, &v, scale).0
-    }
+/// The same host forward for each CPU backend.
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+macro_rules! host_attention_for {
+    ($backend:ty) => {
+        impl HostAttentionOps for $backend {
+            fn host_attention(
+                q: FloatTensor<Self>,
+                k: FloatTensor<Self>,
+                v: FloatTensor<Self>,
+                scale: f32,
+            ) -> FloatTensor<Self> {
+                forward_on_host::<Self>(&q, &k, &v, scale).0
+            }
+        }
+    };
 }
 
+#[cfg(feature = "flex")]
+host_attention_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
-impl HostAttentionOps for burn::backend::NdArray {
-    fn host_attention(
-        q: FloatTensor<Self>,
-        k: FloatTensor<Self>,
-        v: FloatTensor<Self>,
-        scale: f32,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&q, &k, &v, scale).0
-    }
-}
+host_attention_for!(burn::backend::NdArray);
 
 /// The output and the attention weights `[B, N, M]`.
 fn forward_on_host<B: HostRead>(

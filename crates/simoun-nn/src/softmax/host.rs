@@ -1,5 +1,6 @@
 //! Softmax over the last dimension on raw `f32` buffers, rows in parallel.
 
+use crate::cpu::has_avx512 as cpu_has_avx512;
 use crate::host_tensor::written_in_chunks;
 use std::mem::MaybeUninit;
 
@@ -87,16 +88,6 @@ pub(crate) fn scaled_grad_in_place(grad: &mut [f32], y: &[f32], row: usize, scal
         return;
     }
     scaled_grad_rows_in_place(grad, y, row, scale);
-}
-
-#[cfg(target_arch = "x86_64")]
-fn cpu_has_avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-fn cpu_has_avx512() -> bool {
-    false
 }
 
 /// [`forward_rows`] compiled for AVX-512 (16 lanes instead of the baseline's 4).

@@ -52,15 +52,7 @@ pub fn direct_kernels_available() -> bool {
     !DISABLED.load(Ordering::Relaxed) && cpu_has_avx512()
 }
 
-#[cfg(target_arch = "x86_64")]
-fn cpu_has_avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-fn cpu_has_avx512() -> bool {
-    false
-}
+use crate::cpu::has_avx512 as cpu_has_avx512;
 
 /// Whether the forward pass of `g` runs here (the weight gradient asks this too, and
 /// whole vectors of output channels, [`weight_grad_applies`]).

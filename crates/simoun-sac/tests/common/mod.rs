@@ -1,0 +1,20 @@
+//! What the agent-level tests share.
+
+#![allow(dead_code)]
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::Tensor;
+
+/// Every float parameter of `m`, in visiting order.
+pub fn params<M: Module>(m: &M) -> Vec<f32> {
+    struct Grab(Vec<f32>);
+    impl ModuleVisitor for Grab {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0
+                .extend(p.val().into_data().try_to_vec::<f32>().unwrap());
+        }
+    }
+    let mut g = Grab(Vec::new());
+    m.visit(&mut g);
+    g.0
+}
