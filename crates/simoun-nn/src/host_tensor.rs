@@ -123,12 +123,64 @@ pub(crate) unsafe fn written_in_chunks<S>(
     init: impl Fn() -> S + Sync + Send,
     fill: impl Fn(&mut S, usize, &mut [MaybeUninit<f32>]) + Sync + Send,
 ) -> Vec<f32> {
-    let mut v = Vec::with_capacity(len);
-    v.spare_capacity_mut()[..len]
-        .par_chunks_mut(chunk_len.max(1))
-        .enumerate()
-        .for_each_init(init, |scratch, (index, chunk)| fill(scratch, index, chunk));
-    // SAFETY: `fill` wrote every element of every chunk (the caller's promise).
-    unsafe { v.set_len(len) };
+    // SAFETY: `fill` writes every element of its chunk (the caller's promise).
+    let [v] = unsafe {
+        written_together([len], [chunk_len], init, |scratch, index, [chunk]| {
+            fill(scratch, index, chunk)
+        })
+    };
     v
+}
+
+/// [`written_in_chunks`] for `N` outputs at once: buffer `i` holds `lens[i]` floats in
+/// chunks of `chunk_lens[i]` (the last one shorter), and `fill(scratch, index, chunks)`
+/// writes chunk `index` of every buffer, so an op that produces several tensors (a
+/// parameter and its moments, an output and its attention weights) writes each element
+/// once, on all threads.
+///
+/// # Safety
+/// `fill` must write every element of every chunk it is given.
+///
+/// # Panics
+/// When the buffers split into different numbers of chunks.
+pub unsafe fn written_together<S, const N: usize>(
+    lens: [usize; N],
+    chunk_lens: [usize; N],
+    init: impl Fn() -> S + Sync + Send,
+    fill: impl Fn(&mut S, usize, [&mut [MaybeUninit<f32>]; N]) + Sync + Send,
+) -> [Vec<f32>; N] {
+    let chunk_lens = chunk_lens.map(|c| c.max(1));
+    let counts: Vec<usize> = (0..N).map(|i| lens[i].div_ceil(chunk_lens[i])).collect();
+    assert!(
+        counts.windows(2).all(|w| w[0] == w[1]),
+        "buffers of {lens:?} floats in chunks of {chunk_lens:?} split into {counts:?} chunks"
+    );
+    let mut out: [Vec<f32>; N] = lens.map(Vec::with_capacity);
+    {
+        let mut index = 0;
+        let mut parts = out.each_mut().map(|v| {
+            let chunks = v.spare_capacity_mut()[..lens[index]].chunks_mut(chunk_lens[index]);
+            index += 1;
+            chunks
+        });
+        let tasks: Vec<[&mut [MaybeUninit<f32>]; N]> = (0..counts.first().copied().unwrap_or(0))
+            .map(|_| {
+                parts
+                    .each_mut()
+                    .map(|p| p.next().expect("every buffer has the same chunks"))
+            })
+            .collect();
+        tasks
+            .into_par_iter()
+            .enumerate()
+            .for_each_init(init, |scratch, (index, chunks)| {
+                fill(scratch, index, chunks)
+            });
+    }
+    for (v, len) in out.iter_mut().zip(lens) {
+        // SAFETY: `fill` wrote every element of every chunk (the caller's promise), and
+        // the chunks cover the first `len` elements.
+        unsafe { v.set_len(len) };
+    }
+    out
 }

@@ -213,8 +213,8 @@ impl Interaction {
         current.clone() + current * gate * beta4
     }
 
-    /// Cross-attention's appearance map: `F^a + V^a X` for the attention weights `scores`.
-    /// `F^a + V^a X`: the appearance map plus its attended values `[B, C, N]`.
+    /// Cross-attention's appearance map `F^a + V^a X`: the appearance map plus its
+    /// attended values `[B, C, N]`.
     fn attended_appearance(current: Tensor<4>, attended: Tensor<3>) -> Tensor<4> {
         let dims = current.dims();
         current + attended.reshape(dims)
@@ -230,9 +230,8 @@ impl Interaction {
         AvgPool2dConfig::new([kh, kw]).init().forward(map)
     }
 
-    /// Softmax attention weights `[B, N, Np]` of queries `[B, d, h, w]` over keys
-    /// `[B, d, hp, wp]`, scaled by `1 / sqrt(d)`.
-    /// `V softmax(Q^T K / sqrt(d))^T` over the maps' positions: `[B, C, N]`.
+    /// `V softmax(Q^T K / sqrt(d))^T` of queries `[B, d, h, w]` over keys and values
+    /// `[B, d | C, hp, wp]`: `[B, C, h w]`.
     fn attend(&self, q: Tensor<4>, k: Tensor<4>, v: Tensor<4>) -> Tensor<3> {
         let scale = 1.0 / (self.key_dim as f64).sqrt();
         attention(

@@ -92,12 +92,13 @@ impl Optimizer for FusedAdam {
 #[cfg(any(feature = "flex", feature = "ndarray"))]
 mod fused {
     use super::Moments;
-    use crate::host_ops::written_together;
+    use crate::host_ops::ELEMENTS_PER_TASK;
     use burn::backend::tensor::FloatTensor;
     use burn::backend::{Backend, Dispatch, TensorMetadata, backend_extension};
     use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate};
     use burn::tensor::{Tensor, TensorData};
-    use simoun_nn::host_tensor::HostRead;
+    use simoun_nn::host_tensor::{HostRead, written_together};
+    use std::mem::MaybeUninit;
 
     /// One step of `tensor` on host buffers.
     pub(super) fn step<const D: usize>(
@@ -246,11 +247,9 @@ mod fused {
             B::with_host(grad, |g| {
                 B::with_host(moment_1, |m1| {
                     B::with_host(moment_2, |m2| {
-                        // SAFETY: the closure writes all three chunks it is given, element by
-                        // element.
-                        unsafe {
-                            written_together(len, |at, [p_out, m1_out, m2_out]| {
-                                let n = p_out.len();
+                        let chunk = ELEMENTS_PER_TASK;
+                        let fill = |(): &mut (), index: usize, [p_out, m1_out, m2_out]: [&mut [MaybeUninit<f32>]; 3]| {
+                                let (at, n) = (index * chunk, p_out.len());
                                 let range = at..at + n;
                                 let inputs = (&p[range.clone()], &g[range.clone()]);
                                 let moments = (&m1[range.clone()], &m2[range]);
@@ -264,8 +263,10 @@ mod fused {
                                     m1_out[i].write(m1);
                                     m2_out[i].write(m2);
                                 }
-                            })
-                        }
+                        };
+                        // SAFETY: `fill` writes all three chunks it is given, element by
+                        // element.
+                        unsafe { written_together([len; 3], [chunk; 3], || (), fill) }
                     })
                 })
             })

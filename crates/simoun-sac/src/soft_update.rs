@@ -63,11 +63,12 @@ pub fn soft_update<M: Module>(online: &M, target: M, tau: f64) -> M {
 /// The fused pass, compiled where this crate's flex or ndarray feature is on.
 #[cfg(any(feature = "flex", feature = "ndarray"))]
 mod fused {
-    use crate::host_ops::{served, written_together};
+    use crate::host_ops::{ELEMENTS_PER_TASK, served};
     use burn::backend::tensor::FloatTensor;
     use burn::backend::{Backend, Dispatch, TensorMetadata, backend_extension};
     use burn::tensor::{Tensor, TensorData};
-    use simoun_nn::host_tensor::HostRead;
+    use simoun_nn::host_tensor::{HostRead, written_together};
+    use std::mem::MaybeUninit;
 
     /// Whether the fused pass serves `tensor`'s device.
     pub(super) fn serves<const D: usize>(tensor: &Tensor<D>) -> bool {
@@ -142,16 +143,17 @@ mod fused {
         );
         let [out] = B::with_host(online, |o| {
             B::with_host(target, |t| {
-                // SAFETY: the closure writes every element of the chunk it is given.
-                unsafe {
-                    written_together(shape.num_elements(), |at, [out]| {
-                        let (o, t) = (&o[at..at + out.len()], &t[at..at + out.len()]);
-                        for (i, slot) in out.iter_mut().enumerate() {
-                            // burn's order: both products, then their sum.
-                            slot.write(o[i] * tau + t[i] * keep);
-                        }
-                    })
-                }
+                let chunk = ELEMENTS_PER_TASK;
+                let fill = |(): &mut (), index: usize, [out]: [&mut [MaybeUninit<f32>]; 1]| {
+                    let at = index * chunk;
+                    let (o, t) = (&o[at..at + out.len()], &t[at..at + out.len()]);
+                    for (i, slot) in out.iter_mut().enumerate() {
+                        // burn's order: both products, then their sum.
+                        slot.write(o[i] * tau + t[i] * keep);
+                    }
+                };
+                // SAFETY: `fill` writes every element of the chunk it is given.
+                unsafe { written_together([shape.num_elements()], [chunk], || (), fill) }
             })
         });
         B::float_from_data(TensorData::new(out, shape), &target.device())

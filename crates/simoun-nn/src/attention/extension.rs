@@ -143,6 +143,11 @@ fn geometry<T: TensorMetadata>(q: &T, k: &T, v: &T) -> AttentionGeometry {
         "attention: queries [{batch}, {key_dim}, {queries}], keys [{kb}, {kd}, {keys}] and \
          values [{vb}, {channels}, {vm}] do not fit (keys [B, D, M], values [B, C, M])"
     );
+    assert!(
+        key_dim > 0 && queries > 0 && keys > 0 && channels > 0,
+        "attention: queries [{batch}, {key_dim}, {queries}], keys [{kb}, {kd}, {keys}] and \
+         values [{vb}, {channels}, {vm}]: channels and positions must not be empty"
+    );
     AttentionGeometry {
         batch,
         key_dim,

@@ -3,8 +3,8 @@
 //! buffer.
 
 use crate::host_gemm::{Parallelism, matmul, matmul_uninit};
+use crate::host_tensor::written_together;
 use crate::softmax::host::{scaled_grad_in_place, scaled_in_place};
-use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
 /// Sizes of one attention call: `q [B, D, N]`, `k [B, D, M]`, `v [B, C, M]`.
@@ -49,36 +49,27 @@ pub fn forward(
     scale: f32,
 ) -> (Vec<f32>, Vec<f32>) {
     let (n, m) = (g.queries, g.keys);
-    let (mut out, mut p) = (Vec::new(), Vec::new());
-    spare(&mut out, g.batch * g.out_len())
-        .par_chunks_mut(g.out_len().max(1))
-        .zip(spare(&mut p, g.batch * g.p_len()).par_chunks_mut(g.p_len().max(1)))
-        .enumerate()
-        .for_each(|(b, (out, p))| {
-            let q = &q[b * g.q_len()..][..g.q_len()];
-            let k = &k[b * g.k_len()..][..g.k_len()];
-            let v = &v[b * g.v_len()..][..g.v_len()];
-            let none = Parallelism::None;
-            // Scores Q^T K: `q` read transposed through its strides.
-            let p = matmul_uninit((n, m, g.key_dim), p, q, (1, n), k, (m, 1), none);
-            scaled_in_place(p, m, scale);
-            // V P^T.
-            matmul_uninit((g.channels, n, m), out, v, (m, 1), p, (1, m), none);
-        });
-    // SAFETY: the loop wrote every batch item's chunk of both buffers (`matmul_uninit`
-    // writes its whole destination).
-    unsafe {
-        out.set_len(g.batch * g.out_len());
-        p.set_len(g.batch * g.p_len());
-    }
+    let fill = |(): &mut (), b: usize, [out, p]: [&mut [MaybeUninit<f32>]; 2]| {
+        let q = &q[b * g.q_len()..][..g.q_len()];
+        let k = &k[b * g.k_len()..][..g.k_len()];
+        let v = &v[b * g.v_len()..][..g.v_len()];
+        let none = Parallelism::None;
+        // Scores Q^T K: `q` read transposed through its strides.
+        let p = matmul_uninit((n, m, g.key_dim), p, q, (1, n), k, (m, 1), none);
+        scaled_in_place(p, m, scale);
+        // V P^T.
+        matmul_uninit((g.channels, n, m), out, v, (m, 1), p, (1, m), none);
+    };
+    // SAFETY: `matmul_uninit` writes its whole destination, so `fill` writes both chunks.
+    let [out, p] = unsafe {
+        written_together(
+            [g.batch * g.out_len(), g.batch * g.p_len()],
+            [g.out_len(), g.p_len()],
+            || (),
+            fill,
+        )
+    };
     (out, p)
-}
-
-/// The first `len` floats of `v`'s spare capacity, reserved here, for a loop that writes
-/// all of them before `set_len`.
-fn spare(v: &mut Vec<f32>, len: usize) -> &mut [MaybeUninit<f32>] {
-    v.reserve_exact(len);
-    &mut v.spare_capacity_mut()[..len]
 }
 
 /// Gradients `(dq, dk, dv)` from the output gradient `d_out` `[B, C, N]` and the weights
@@ -94,36 +85,31 @@ pub fn backward(
     scale: f32,
 ) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let (n, m, c, d) = (g.queries, g.keys, g.channels, g.key_dim);
-    let (mut dq, mut dk, mut dv) = (Vec::new(), Vec::new(), Vec::new());
-    spare(&mut dq, g.batch * g.q_len())
-        .par_chunks_mut(g.q_len().max(1))
-        .zip(spare(&mut dk, g.batch * g.k_len()).par_chunks_mut(g.k_len().max(1)))
-        .zip(spare(&mut dv, g.batch * g.v_len()).par_chunks_mut(g.v_len().max(1)))
-        .enumerate()
-        .for_each_init(
+    let fill = |ds: &mut Vec<f32>, b: usize, [dq, dk, dv]: [&mut [MaybeUninit<f32>]; 3]| {
+        let q = &q[b * g.q_len()..][..g.q_len()];
+        let k = &k[b * g.k_len()..][..g.k_len()];
+        let v = &v[b * g.v_len()..][..g.v_len()];
+        let p = &p[b * g.p_len()..][..g.p_len()];
+        let d_out = &d_out[b * g.out_len()..][..g.out_len()];
+        let none = Parallelism::None;
+        // dP = dOut^T V, dV = dOut P.
+        matmul((n, m, c), ds, false, d_out, (1, n), v, (m, 1), none);
+        matmul_uninit((c, m, n), dv, d_out, (n, 1), p, (m, 1), none);
+        // Through the softmax and the scale: dS.
+        scaled_grad_in_place(ds, p, m, scale);
+        // dQ = K dS^T, dK = Q dS.
+        matmul_uninit((d, n, m), dq, k, (m, 1), ds, (1, m), none);
+        matmul_uninit((d, m, n), dk, q, (n, 1), ds, (m, 1), none);
+    };
+    // SAFETY: `matmul_uninit` writes its whole destination, so `fill` writes all three
+    // chunks.
+    let [dq, dk, dv] = unsafe {
+        written_together(
+            [g.q_len(), g.k_len(), g.v_len()].map(|len| g.batch * len),
+            [g.q_len(), g.k_len(), g.v_len()],
             || vec![0.0f32; g.p_len()],
-            |ds, (b, ((dq, dk), dv))| {
-                let q = &q[b * g.q_len()..][..g.q_len()];
-                let k = &k[b * g.k_len()..][..g.k_len()];
-                let v = &v[b * g.v_len()..][..g.v_len()];
-                let p = &p[b * g.p_len()..][..g.p_len()];
-                let d_out = &d_out[b * g.out_len()..][..g.out_len()];
-                let none = Parallelism::None;
-                // dP = dOut^T V, dV = dOut P.
-                matmul((n, m, c), ds, false, d_out, (1, n), v, (m, 1), none);
-                matmul_uninit((c, m, n), dv, d_out, (n, 1), p, (m, 1), none);
-                // Through the softmax and the scale: dS.
-                scaled_grad_in_place(ds, p, m, scale);
-                // dQ = K dS^T, dK = Q dS.
-                matmul_uninit((d, n, m), dq, k, (m, 1), ds, (1, m), none);
-                matmul_uninit((d, m, n), dk, q, (n, 1), ds, (m, 1), none);
-            },
-        );
-    // SAFETY: the loop wrote every batch item's chunk of the three buffers.
-    unsafe {
-        dq.set_len(g.batch * g.q_len());
-        dk.set_len(g.batch * g.k_len());
-        dv.set_len(g.batch * g.v_len());
-    }
+            fill,
+        )
+    };
     (dq, dk, dv)
 }
