@@ -2,9 +2,11 @@
 
 Written the way the CURL / DrQ-v2 codebases write an agent: nn.Modules, one optimiser per
 parameter group, eager mode, CPU. It mirrors crates/simoun-{nn,losses,sac} layer for layer
-(dual-path encoder of Fig. A1 with the structural module, concat fusion, twin critic and
-actor with 1024 hidden units, L_tran, L_con, L_re, Simoun's consistency curiosity, random
-conv augmentation) so both sides do the same arithmetic on the same batch shapes.
+(dual-path encoder of Fig. A1 with the structural module of Eq. 4-6 at full resolution, or
+the earlier gated reconstruction with --interaction gated-r1, concat fusion, twin critic and
+actor with 1024 hidden units, L_tran, L_con on augmented views, L_re, Eq. 13's consistency
+curiosity on the clean next stack, random conv augmentation) so both sides do the same
+arithmetic on the same batch shapes.
 
 Prints one JSON line: median milliseconds per part (`encoder`, `update_b<B>`).
 Install: .venv/bin/pip install -r requirements/bench.txt
@@ -47,7 +49,42 @@ class Head(nn.Module):
 
 
 class Structural(nn.Module):
-    """Inter-frame attention (keys pooled to about 7x7) and spatial gating, scaled by beta."""
+    """The paper's structural interactive module (Eq. 4-6) at full resolution: 1x1 convs
+    keeping c channels, X = softmax(softmax(Q^T K_{t-2}) + softmax(Q^T K_t)) over positions,
+    X^m = X . V^m, X^a = X . V^a, F <- F + beta X."""
+
+    reads_motion = False
+
+    def __init__(self, c=32):
+        super().__init__()
+        self.query, self.key = nn.Conv2d(c, c, 1), nn.Conv2d(c, c, 1)
+        self.motion_value, self.appearance_value = nn.Conv2d(c, c, 1), nn.Conv2d(c, c, 1)
+        self.beta = nn.Parameter(torch.zeros(1))
+
+    def masks(self, maps, values):
+        q = self.query(maps[:, -2]).flatten(2).transpose(1, 2)
+        x = 0
+        for j in (0, 2):
+            x = x + torch.softmax(q @ self.key(maps[:, j]).flatten(2), dim=2)
+        x = torch.softmax(x, dim=2)
+        return (values.flatten(2) @ x.transpose(1, 2)).reshape(values.shape)
+
+    def forward(self, motion, maps):
+        current, c = maps[:, -1], maps.shape[2]
+        values = torch.cat([self.motion_value(motion), self.appearance_value(current)], 1)
+        m = self.masks(maps, values)
+        return motion + self.beta * m[:, :c], current + self.beta * m[:, c:]
+
+    def appearance(self, motion, maps):
+        current = maps[:, -1]
+        return current + self.beta * self.masks(maps, self.appearance_value(current))
+
+
+class GatedR1(nn.Module):
+    """The earlier reconstruction: inter-frame attention (keys pooled to about 7x7) and
+    spatial gating, scaled by beta."""
+
+    reads_motion = True
 
     def __init__(self, c=32, d=16, pool_to=7):
         super().__init__()
@@ -56,7 +93,8 @@ class Structural(nn.Module):
         self.beta = nn.Parameter(torch.zeros(1))
         self.d, self.pool_to = d, pool_to
 
-    def forward(self, motion, previous, current):
+    def forward(self, motion, maps):
+        previous, current = maps[:, -2], maps[:, -1]
         b, c, h, w = current.shape
         k = max(h // self.pool_to, 1)
         pooled = F.avg_pool2d(previous, k) if k > 1 else previous
@@ -64,29 +102,53 @@ class Structural(nn.Module):
         key = self.key(pooled).flatten(2)
         scores = torch.softmax(q @ key / math.sqrt(self.d), dim=2)
         attended = (pooled.flatten(2) @ scores.transpose(1, 2)).reshape(b, c, h, w)
-        motion = motion + self.motion_out(current - attended) * self.beta
-        appearance = current + current * torch.sigmoid(self.gate(motion)) * self.beta
-        return motion, appearance
+        new_motion = motion + self.motion_out(current - attended) * self.beta
+        return new_motion, self.appearance(motion, maps)
+
+    def appearance(self, motion, maps):
+        current = maps[:, -1]
+        return current + current * torch.sigmoid(self.gate(motion)) * self.beta
+
+
+MODULES = {"structural": (Structural, 3), "gated-r1": (GatedR1, 2)}
 
 
 class DualPathEncoder(nn.Module):
-    def __init__(self, frames, size):
+    def __init__(self, frames, size, interaction):
         super().__init__()
         self.motion_trunk = conv_trunk(3 * (frames - 1))
         self.appearance_trunk = conv_trunk(3)
-        self.interaction = Structural()
+        module, self.frames_read = MODULES[interaction]
+        self.interaction = module()
         d = 32 * trunk_out(size) ** 2
         self.motion_head, self.appearance_head = Head(d), Head(d)
 
-    def forward(self, raw, augmented):
-        b, k, c, h, w = raw.shape
-        residuals = (raw[:, 1:] - raw[:, :-1]).reshape(b, (k - 1) * c, h, w)
-        motion = self.motion_trunk(residuals)
-        maps = self.appearance_trunk(augmented[:, -2:].reshape(b * 2, c, h, w))
-        maps = maps.reshape(b, 2, *maps.shape[1:])
-        motion, appearance = self.interaction(motion, maps[:, 0], maps[:, 1])
+    def motion(self, obs):
+        b, k, c, h, w = obs.shape
+        return self.motion_trunk((obs[:, 1:] - obs[:, :-1]).reshape(b, (k - 1) * c, h, w))
+
+    def maps(self, frames):
+        b, n, c, h, w = frames.shape
+        maps = self.appearance_trunk(frames.reshape(b * n, c, h, w))
+        return maps.reshape(b, n, *maps.shape[1:])
+
+    def forward(self, obs, with_frames=False):
+        """State and features of clean frames; with the per-frame appearance features."""
+        n = obs.shape[1] if with_frames else self.frames_read
+        maps = self.maps(obs[:, -n:])
+        motion, appearance = self.interaction(self.motion(obs), maps[:, -self.frames_read:])
         f_m, f_a = self.motion_head(motion), self.appearance_head(appearance)
-        return torch.cat([f_m, f_a], 1), f_m, f_a
+        frames = None
+        if with_frames:
+            b = maps.shape[0]
+            frames = self.appearance_head(maps.transpose(0, 1).flatten(0, 1)).reshape(n, b, -1)
+        return torch.cat([f_m, f_a], 1), f_m, f_a, frames
+
+    def appearance(self, obs, view):
+        """f^a_t of an augmented view (L_con); the motion map from the clean frames."""
+        motion = self.motion(obs) if self.interaction.reads_motion else None
+        maps = self.maps(view[:, -self.frames_read:])
+        return self.appearance_head(self.interaction.appearance(motion, maps))
 
 
 def mlp(d_in, d_out, hidden=1024):
@@ -127,9 +189,9 @@ class Critic(nn.Module):
 
 
 class SimounAgent:
-    def __init__(self, frames, size, action_dim):
-        self.encoder = DualPathEncoder(frames, size)
-        self.encoder_target = DualPathEncoder(frames, size)
+    def __init__(self, frames, size, action_dim, interaction):
+        self.encoder = DualPathEncoder(frames, size, interaction)
+        self.encoder_target = DualPathEncoder(frames, size, interaction)
         self.encoder_target.load_state_dict(self.encoder.state_dict())
         self.critic, self.critic_target = Critic(100, action_dim), Critic(100, action_dim)
         self.critic_target.load_state_dict(self.critic.state_dict())
@@ -138,10 +200,9 @@ class SimounAgent:
         self.transition = latent_model(50 + action_dim, 50, 512)
         self.reward = latent_model(100 + action_dim, 1, 512)
         self.W = nn.Parameter(torch.rand(50, 50))
-        self.consistency = latent_model(50, 50, 256)
         self.action_dim = action_dim
-        aux = (list(self.transition.parameters()) + list(self.reward.parameters())
-               + [self.W] + list(self.consistency.parameters()))
+        self.r_e_max, self.r_i_max = 0.0, 0.0
+        aux = list(self.transition.parameters()) + list(self.reward.parameters()) + [self.W]
         self.critic_opt = torch.optim.Adam(
             list(self.critic.parameters()) + list(self.encoder.parameters()), lr=1e-3)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=1e-3)
@@ -154,18 +215,25 @@ class SimounAgent:
         weight = torch.randn(c, c, 3, 3) * math.sqrt(2.0 / (2 * c * 9))
         return F.conv2d(x.reshape(b * k, c, h, w), weight, padding=1).reshape(b, k, c, h, w)
 
-    def update(self, obs_u8, next_obs_u8, action, reward, not_done):
+    def curiosity(self, f_m, frames, reward, step):
+        """Eq. 13 on the next stack's features, with the running maxima."""
+        change = sum((frames[i] - frames[i - 1]).abs() for i in range(1, len(frames)))
+        d = (f_m.abs() - change).norm(dim=1, keepdim=True)
+        self.r_e_max = max(self.r_e_max, reward.abs().max().item())
+        self.r_i_max = max(self.r_i_max, d.max().item())
+        ratio = self.r_e_max / self.r_i_max if self.r_i_max > 0 else 0.0
+        return 0.2 * math.exp(-2e-5 * step) * d * ratio
+
+    def update(self, obs_u8, next_obs_u8, action, reward, not_done, step=10_000):
         obs, next_obs = obs_u8.float() / 255.0, next_obs_u8.float() / 255.0
-        query, key = self.random_conv(obs), self.random_conv(obs)
-        state, f_m, f_a = self.encoder(obs, query)
+        # Augmented views for L_con only; everything else reads the clean frames.
+        query_view, key_view = self.random_conv(obs), self.random_conv(obs)
+        state, f_m, f_a, _ = self.encoder(obs)
         with torch.no_grad():
-            next_state_t, next_m_t, next_a_t = self.encoder_target(next_obs, next_obs)
-            next_state, _, _ = self.encoder(next_obs, next_obs)
-            keys = self.encoder_target(obs, key)[2]
-        # Consistency curiosity: P(f^a_{t+1} - f^a_t) against f^m_{t+1}.
-        change = next_a_t - f_a.detach()
-        err = (self.consistency(change) - next_m_t).pow(2).mean(1, keepdim=True)
-        bonus = 0.2 * err.detach() / err.detach().pow(2).mean().sqrt().clamp_min(1e-8)
+            next_state_t, next_m_t, _, _ = self.encoder_target(next_obs)
+            next_state, next_m, _, frames = self.encoder(next_obs, with_frames=True)
+            keys = self.encoder_target.appearance(obs, key_view)
+            bonus = self.curiosity(next_m, frames, reward, step)
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             next_a, next_logp = self.actor(next_state)
@@ -174,11 +242,11 @@ class SimounAgent:
         q1, q2 = self.critic(state, action)
         loss = F.mse_loss(q1, target_q) + F.mse_loss(q2, target_q)
         loss = loss + F.mse_loss(self.transition(torch.cat([f_m, action], 1)), next_m_t)
-        logits = f_a @ (self.W @ keys.T)
+        queries = self.encoder.appearance(obs, query_view)
+        logits = queries @ (self.W @ keys.T)
         logits = logits - logits.max(1, keepdim=True)[0].detach()
         loss = loss + F.cross_entropy(logits, torch.arange(logits.shape[0]))
         loss = loss + F.mse_loss(self.reward(torch.cat([state, action], 1)), reward)
-        loss = loss + err.mean()
         self.critic_opt.zero_grad()
         self.aux_opt.zero_grad()
         loss.backward()
@@ -228,12 +296,14 @@ def main():
     p.add_argument("--encoder-batch", type=int, default=128)
     p.add_argument("--batches", type=int, nargs="*", default=[128, 64])
     p.add_argument("--device", default="cpu", help="cpu or cuda (the same GPU as ours)")
+    p.add_argument("--interaction", default="structural", choices=sorted(MODULES))
     args = p.parse_args()
     torch.set_default_device(args.device)
     threads = os.cpu_count()
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    out = {"torch": torch.__version__, "threads": threads, "device": args.device}
+    out = {"torch": torch.__version__, "threads": threads, "device": args.device,
+           "interaction": args.interaction}
 
     # The encoder step of platform.md: 4 convs, FC 50, LayerNorm, tanh; fwd + bwd + Adam.
     trunk, head = conv_trunk(9), Head(32 * trunk_out(args.size) ** 2)
@@ -248,7 +318,7 @@ def main():
     out["encoder"] = timed(encoder_step, args.repeats)
 
     for b in args.batches:
-        agent = SimounAgent(3, args.size, 1)
+        agent = SimounAgent(3, args.size, 1, args.interaction)
         obs = torch.randint(0, 256, (b, 3, 3, args.size, args.size), dtype=torch.uint8)
         next_obs = torch.randint(0, 256, (b, 3, 3, args.size, args.size), dtype=torch.uint8)
         action, reward, not_done = torch.rand(b, 1) * 2 - 1, torch.rand(b, 1), torch.ones(b, 1)

@@ -1,47 +1,73 @@
-//! `L_con` (the appearance objective): InfoNCE between two augmentations of the same
-//! observation, the other observations of the batch as negatives, with CURL's learnable
-//! bilinear similarity `q^T W k` and keys from the momentum encoder.
+//! `L_con` (the appearance objective, Eq. 3): InfoNCE between two augmented views of the
+//! same observation, the other observations of the batch as negatives. The similarity is
+//! a switch: CURL's learnable bilinear `q^T W k` (keys from the momentum encoder), or the
+//! plain dot product `q^T k` that Eq. 3 prints.
 
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::Initializer;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Int, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// The similarity of queries and keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Similarity {
+    /// CURL's `q^T W k` with a learnable `W`.
+    Bilinear,
+    /// `q^T k`, as Eq. 3 is printed.
+    Dot,
+}
 
 /// Builds a [`Contrastive`] head.
 #[derive(Config, Debug)]
 pub struct ContrastiveConfig {
     /// Size of queries and keys.
     pub d_latent: usize,
+    /// The similarity.
+    #[config(default = "Similarity::Bilinear")]
+    pub similarity: Similarity,
 }
 
 impl ContrastiveConfig {
-    /// The head with `W` drawn like CURL's `torch.rand`.
+    /// The head; a bilinear `W` is drawn like CURL's `torch.rand`.
     pub fn init(&self, device: &Device) -> Contrastive {
         Contrastive {
-            w: Initializer::Uniform { min: 0.0, max: 1.0 }
-                .init([self.d_latent, self.d_latent], device),
+            w: (self.similarity == Similarity::Bilinear).then(|| {
+                Initializer::Uniform { min: 0.0, max: 1.0 }
+                    .init([self.d_latent, self.d_latent], device)
+            }),
         }
     }
 }
 
-/// The bilinear InfoNCE head.
+/// The InfoNCE head (`W` for the bilinear similarity, nothing for the dot product).
 #[derive(Module, Debug)]
 pub struct Contrastive {
-    w: Param<Tensor<2>>,
+    w: Option<Param<Tensor<2>>>,
 }
 
 impl Contrastive {
-    /// A head with a given `W` (for tests and imports).
+    /// A bilinear head with a given `W` (for tests and imports).
     pub fn from_weight(w: Tensor<2>) -> Self {
         Self {
-            w: Param::from_tensor(w),
+            w: Some(Param::from_tensor(w)),
         }
     }
 
-    /// `[B, B]` logits `q W k^T`, minus each row's max for stability (as CURL).
+    /// The dot-product head of Eq. 3.
+    pub fn dot() -> Self {
+        Self { w: None }
+    }
+
+    /// `[B, B]` logits `q W k^T` (or `q k^T`), minus each row's max for stability (as
+    /// CURL).
     pub fn logits(&self, queries: Tensor<2>, keys: Tensor<2>) -> Tensor<2> {
-        let logits = queries.matmul(self.w.val().matmul(keys.transpose()));
+        let logits = match &self.w {
+            Some(w) => queries.matmul(w.val().matmul(keys.transpose())),
+            None => queries.matmul(keys.transpose()),
+        };
         let max = logits.clone().max_dim(1).detach();
         logits - max
     }

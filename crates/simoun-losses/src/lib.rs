@@ -9,13 +9,14 @@ pub mod reward;
 pub mod transition;
 
 pub use augment::{Augmentation, random_conv, random_shift};
-pub use contrastive::{Contrastive, ContrastiveConfig};
+pub use contrastive::{Contrastive, ContrastiveConfig, Similarity};
 pub use curiosity::{
-    Curiosity, CuriosityConfig, CuriosityInputs, CuriosityKind, FICM_SIDE, IntrinsicScale,
+    Curiosity, CuriosityConfig, CuriosityErrors, CuriosityInputs, CuriosityKind, CuriosityScale,
+    FICM_SIDE, IntrinsicScale, consistency_distance,
 };
 pub use latent_model::{LatentModel, LatentModelConfig};
 pub use reward::RewardModel;
-pub use transition::TransitionModel;
+pub use transition::{TransitionModel, TransitionTarget};
 
 use burn::tensor::Tensor;
 

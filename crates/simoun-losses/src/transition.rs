@@ -1,10 +1,23 @@
 //! `L_tran` (the motion objective): an action-conditioned transition model predicts the
-//! next latent; the target is the momentum encoder's latent of the next observation.
+//! next motion feature (Eq. 2); the target comes from the momentum or the online encoder
+//! ([`TransitionTarget`]).
 
 use crate::latent_model::{LatentModel, LatentModelConfig};
 use crate::mse;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// Which encoder gives `L_tran`'s target `f^m_{t+1}` (Eq. 2 names the feature, not the
+/// encoder).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TransitionTarget {
+    /// The momentum encoder's motion feature of the next observation (as SPR and PlayVirtual).
+    Momentum,
+    /// The online encoder's, detached.
+    Online,
+}
 
 /// `(z_t, a_t) -> z_{t+1}`.
 #[derive(Module, Debug)]

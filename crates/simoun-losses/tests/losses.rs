@@ -6,8 +6,8 @@ use burn::tensor::{Device, Distribution, Tensor};
 use rand::{SeedableRng, rngs::StdRng};
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{
-    Contrastive, ContrastiveConfig, CuriosityConfig, CuriosityKind, IntrinsicScale,
-    TransitionModel, random_conv, random_shift,
+    Contrastive, ContrastiveConfig, CuriosityConfig, CuriosityKind, CuriosityScale, IntrinsicScale,
+    Similarity, TransitionModel, consistency_distance, random_conv, random_shift,
 };
 
 fn device() -> Device {
@@ -35,6 +35,22 @@ fn contrastive_loss_is_log_b_when_keys_carry_no_information() {
     let zero = Contrastive::from_weight(Tensor::zeros([8, 8], &device));
     let loss = scalar(zero.loss(queries.clone(), queries));
     assert!((loss - (b as f32).ln()).abs() < 1e-5);
+}
+
+#[test]
+fn dot_similarity_is_eq_3_as_printed() {
+    let device = device();
+    let head = ContrastiveConfig::new(2)
+        .with_similarity(Similarity::Dot)
+        .init(&device);
+    assert_eq!(head.num_params(), 0, "no W");
+    let q = Tensor::<2>::from_floats([[1.0, 0.0], [0.0, 2.0]], &device);
+    let k = Tensor::<2>::from_floats([[3.0, 1.0], [1.0, 1.0]], &device);
+    // Logits q k^T = [[3, 1], [2, 2]]; the loss is the mean of -log softmax's diagonal.
+    let lse = |a: f32, b: f32| (a.exp() + b.exp()).ln();
+    let want = ((lse(3.0, 1.0) - 3.0) + (lse(2.0, 2.0) - 2.0)) / 2.0;
+    let got = scalar(head.loss(q, k));
+    assert!((got - want).abs() < 1e-5, "{got} vs {want}");
 }
 
 #[test]
@@ -146,43 +162,96 @@ fn random_conv_applies_one_filter_to_every_frame() {
 }
 
 #[test]
-fn intrinsic_bonus_is_normalised_and_decays() {
-    let mut scale = IntrinsicScale::new(0.2, 2e-5);
-    let bonus = scale.bonus(&[3.0, 3.0, 3.0], 0);
+fn rms_bonus_is_normalised_and_decays() {
+    let mut scale = IntrinsicScale::new(0.2, 2e-5, CuriosityScale::Rms);
+    let bonus = scale.bonus(&[3.0, 3.0, 3.0], &[1.0, 1.0, 1.0], 0);
     for b in bonus {
         assert!((b - 0.2).abs() < 1e-6, "constant errors give C: {b}");
     }
-    let later = scale.bonus(&[3.0], 100_000)[0];
+    let later = scale.bonus(&[3.0], &[1.0], 100_000)[0];
     assert!((later - 0.2 * (-2.0f32).exp()).abs() < 1e-6, "{later}");
 }
 
+/// Eq. 13 by hand: `C exp(-lambda t) d r^e_max / r^i_max`, with the maxima running over
+/// both calls (the current batch included).
 #[test]
-fn every_curiosity_kind_gives_per_transition_errors_and_a_trainable_loss() {
+fn eq_13_bonus_uses_the_running_maxima_across_calls() {
+    let (c, lambda) = (0.2f64, 2e-5f64);
+    let mut scale = IntrinsicScale::new(c, lambda, CuriosityScale::MaxRatio);
+    // First call: r^e_max = |-4| = 4, r^i_max = 2.
+    let first = scale.bonus(&[1.0, 2.0], &[0.5, -4.0], 1000);
+    let w = c * (-lambda * 1000.0).exp();
+    for (got, d) in first.iter().zip([1.0, 2.0]) {
+        let want = w * d * 4.0 / 2.0;
+        assert!((f64::from(*got) - want).abs() < 1e-6, "{got} vs {want}");
+    }
+    // Second call: smaller values keep the maxima; a larger extrinsic reward raises one.
+    let second = scale.bonus(&[0.5, 1.5], &[6.0, 0.0], 5000);
+    let w = c * (-lambda * 5000.0).exp();
+    for (got, d) in second.iter().zip([0.5, 1.5]) {
+        let want = w * d * 6.0 / 2.0;
+        assert!((f64::from(*got) - want).abs() < 1e-6, "{got} vs {want}");
+    }
+    assert_eq!((scale.extrinsic_max, scale.intrinsic_max), (6.0, 2.0));
+    // Before any nonzero value, no bonus.
+    let mut fresh = IntrinsicScale::new(c, lambda, CuriosityScale::MaxRatio);
+    assert_eq!(fresh.bonus(&[0.0], &[1.0], 0), vec![0.0]);
+}
+
+#[test]
+fn eq_13_distance_is_computed_as_written() {
+    let device = device();
+    let m = Tensor::<2>::from_floats([[1.0, -2.0], [0.0, 3.0]], &device);
+    let f0 = Tensor::<2>::from_floats([[0.0, 1.0], [1.0, 1.0]], &device);
+    let f1 = Tensor::<2>::from_floats([[0.5, -1.0], [1.0, 1.0]], &device);
+    let f2 = Tensor::<2>::from_floats([[1.5, 0.0], [1.0, 4.0]], &device);
+    let got = consistency_distance(m, &[f0, f1, f2])
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    // Row 0: |m| = (1, 2); |f1-f0| + |f2-f1| = (0.5 + 1, 2 + 1) = (1.5, 3); d = |(-0.5, -1)|.
+    // Row 1: |m| = (0, 3); changes (0 + 0, 0 + 3) = (0, 3); d = 0.
+    let want = [(0.25f32 + 1.0).sqrt(), 0.0];
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() < 1e-6, "{g} vs {w}");
+    }
+}
+
+#[test]
+fn every_curiosity_kind_gives_per_transition_errors() {
     let device = device().autodiff();
     let b = 5;
     let r = |d: usize| Tensor::<2>::random([b, d], Distribution::Normal(0.0, 1.0), &device);
     let inputs = CuriosityInputs {
         state: r(100),
         next_state: r(100),
-        appearance: r(50),
-        next_appearance: r(50),
         next_motion: r(50),
+        next_frames: vec![r(50), r(50), r(50)],
         action: r(2),
         frame_change: Some(r(256)),
     };
     for kind in [
         CuriosityKind::Simoun,
+        CuriosityKind::SimounPredictorR1,
         CuriosityKind::Icm,
         CuriosityKind::Ficm,
     ] {
         let module = CuriosityConfig::new(kind, 50, 100, 2)
             .with_d_hidden(32)
             .init(&device);
-        let (errors, loss) = module.errors(&inputs).expect("a curiosity module");
-        assert_eq!(errors.dims(), [b]);
-        let grads = GradientsParams::from_grads(loss.backward(), &module);
-        assert!(!grads.is_empty(), "{kind:?} trains its own models");
-        assert!(module.num_params() > 0);
+        let errors = module.errors(&inputs).expect("a curiosity module");
+        assert_eq!(errors.raw.dims(), [b]);
+        match errors.loss {
+            // Eq. 13 has no learned model.
+            None => {
+                assert_eq!(kind, CuriosityKind::Simoun);
+                assert_eq!(module.num_params(), 0);
+            }
+            Some(loss) => {
+                let grads = GradientsParams::from_grads(loss.backward(), &module);
+                assert!(!grads.is_empty(), "{kind:?} trains its own models");
+            }
+        }
     }
     let none = CuriosityConfig::new(CuriosityKind::None, 50, 100, 2).init(&device);
     assert!(none.errors(&inputs).is_none());

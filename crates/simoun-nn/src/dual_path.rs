@@ -3,7 +3,9 @@
 
 use crate::fusion::{Fusion, FusionKind};
 use crate::head::{FeatureHead, FeatureHeadConfig};
-use crate::interaction::{BetaMode, Interaction, InteractionConfig, InteractionKind};
+use crate::interaction::{
+    AttentionScale, BetaMode, Interaction, InteractionConfig, InteractionKind, InteractionPositions,
+};
 use crate::trunk::{ConvTrunk, ConvTrunkConfig};
 use burn::config::Config;
 use burn::module::Module;
@@ -33,6 +35,15 @@ pub struct DualPathConfig {
     /// Beta of the structural interaction.
     #[config(default = "BetaMode::Learned")]
     pub beta: BetaMode,
+    /// Query/key channels of the interaction (`None`: the kind's default).
+    #[config(default = "None")]
+    pub interaction_key_dim: Option<usize>,
+    /// Positions of the interaction's attention (`None`: the kind's default).
+    #[config(default = "None")]
+    pub interaction_positions: Option<InteractionPositions>,
+    /// Score scaling of the interaction's attention (`None`: the kind's default).
+    #[config(default = "None")]
+    pub interaction_scale: Option<AttentionScale>,
     /// How the two features are fused.
     #[config(default = "FusionKind::Concat")]
     pub fusion: FusionKind,
@@ -63,12 +74,15 @@ impl DualPathConfig {
         DualPathEncoder {
             motion_trunk: trunk(3 * (self.frames - 1)),
             appearance_trunk: trunk(3),
-            interaction: InteractionConfig::new(self.interaction, self.beta).init(device),
+            interaction: InteractionConfig::new(self.interaction, self.beta)
+                .with_key_dim(self.interaction_key_dim)
+                .with_positions(self.interaction_positions)
+                .with_scale(self.interaction_scale)
+                .init(device),
             motion_head: head(),
             appearance_head: head(),
             fusion: Fusion::new(self.fusion, self.feature_dim, device),
             frames: self.frames,
-            interaction_kind: self.interaction,
         }
     }
 
@@ -100,46 +114,59 @@ pub struct DualPathEncoder {
     fusion: Fusion,
     #[module(skip)]
     frames: usize,
-    #[module(skip)]
-    interaction_kind: InteractionKind,
 }
 
 impl DualPathEncoder {
-    /// Encodes a batch of frame stacks `[B, k, 3, H, W]` with values in `[0, 1]`: the
-    /// motion path reads `raw` (never augmented), the appearance path `augmented` (pass
-    /// `raw` again for no augmentation).
-    pub fn forward(&self, raw: Tensor<5>, augmented: Tensor<5>) -> EncoderOutput {
+    /// Encodes a batch of frame stacks `[B, k, 3, H, W]` with values in `[0, 1]`: both
+    /// paths read the same frames (the RL losses and the actor use clean frames; see
+    /// [`Self::appearance`] for an augmented view).
+    pub fn forward(&self, obs: Tensor<5>) -> EncoderOutput {
+        self.encode(obs, false).0
+    }
+
+    /// [`Self::forward`] and the per-frame appearance features `f^a_i` of every frame of
+    /// the stack, oldest first, each the appearance head on the frame's own trunk map
+    /// (before the interaction, which changes frame `t`'s map only): what the curiosity of
+    /// Eq. 13 and the embedding analysis of Table A7 compare with `|f^m_t|`.
+    pub fn forward_with_frame_features(&self, obs: Tensor<5>) -> (EncoderOutput, Vec<Tensor<2>>) {
+        let (out, frames) = self.encode(obs, true);
+        (out, frames.expect("frame features requested"))
+    }
+
+    fn encode(&self, obs: Tensor<5>, with_frames: bool) -> (EncoderOutput, Option<Vec<Tensor<2>>>) {
         let k = self.frames;
-        let motion_map = self.motion_trunk.forward(self.residuals(raw));
-        // The structural module reads frames t-1 and t; the others need only frame t.
-        let used = if self.interaction_kind == InteractionKind::Structural {
-            2
-        } else {
-            1
-        };
-        let maps = self.appearance_maps(augmented.narrow(1, k - used, used));
-        let (motion_map, appearance_map) = self.interaction.forward(motion_map, &maps);
+        let motion_map = self.motion_trunk.forward(self.residuals(obs.clone()));
+        let read = self.interaction.frames_read(k);
+        let used = if with_frames { k } else { read };
+        let maps = self.appearance_maps(obs.narrow(1, k - used, used));
+        let frames = with_frames.then(|| self.frame_features(&maps));
+        let (motion_map, appearance_map) =
+            self.interaction.forward(motion_map, &maps[used - read..]);
         let motion = self.motion_head.forward(motion_map);
         let appearance = self.appearance_head.forward(appearance_map);
-        EncoderOutput {
+        let out = EncoderOutput {
             state: self.fusion.forward(motion.clone(), appearance.clone()),
             motion,
             appearance,
-        }
+        };
+        (out, frames)
     }
 
-    /// The appearance feature `f^a_t` alone, equal to [`Self::forward`]'s `appearance`:
-    /// the appearance trunk runs on frame `t` only (frame `t-1` and the attention feed the
-    /// motion path, see [`Interaction::appearance`]): one trunk of three fewer for
-    /// L_con's keys.
-    pub fn appearance(&self, raw: Tensor<5>, augmented: Tensor<5>) -> Tensor<2> {
-        let motion_map = self.motion_trunk.forward(self.residuals(raw));
-        let [_, k, _, _, _] = augmented.dims();
-        let current = self
-            .appearance_maps(augmented.narrow(1, k - 1, 1))
-            .pop()
-            .expect("one frame");
-        let appearance_map = self.interaction.appearance(motion_map, current);
+    /// The appearance feature `f^a_t` of a view `[B, k, 3, H, W]` of the observations
+    /// (L_con's augmented query and key views), equal to [`Self::forward`]'s `appearance`
+    /// on that view where the interaction does not read the motion map. Where it does
+    /// (the gated and cross-attention modules), the motion map comes from the clean
+    /// `obs`: an augmented view never reaches the motion path. Only what the feature
+    /// depends on runs (no motion trunk for the paper's module).
+    pub fn appearance(&self, obs: Tensor<5>, view: Tensor<5>) -> Tensor<2> {
+        let k = self.frames;
+        let motion_map = self
+            .interaction
+            .appearance_reads_motion()
+            .then(|| self.motion_trunk.forward(self.residuals(obs)));
+        let read = self.interaction.frames_read(k);
+        let maps = self.appearance_maps(view.narrow(1, k - read, read));
+        let appearance_map = self.interaction.appearance(motion_map, &maps);
         self.appearance_head.forward(appearance_map)
     }
 
@@ -169,12 +196,18 @@ impl DualPathEncoder {
             .collect()
     }
 
-    /// Per-frame appearance features `f^a_i` (before any interaction), oldest first: what
-    /// the embedding analysis of Table A7 compares with `|f^m_t|`.
+    /// Per-frame appearance features `f^a_i` of frames `[B, n, 3, H, W]` (before any
+    /// interaction), oldest first.
     pub fn appearance_frame_features(&self, frames: Tensor<5>) -> Vec<Tensor<2>> {
-        self.appearance_maps(frames)
-            .into_iter()
-            .map(|m| self.appearance_head.forward(m))
+        self.frame_features(&self.appearance_maps(frames))
+    }
+
+    /// The appearance head on each map, in one batched pass.
+    fn frame_features(&self, maps: &[Tensor<4>]) -> Vec<Tensor<2>> {
+        let b = maps[0].dims()[0];
+        let features = self.appearance_head.forward(Tensor::cat(maps.to_vec(), 0));
+        (0..maps.len())
+            .map(|i| features.clone().narrow(0, i * b, b))
             .collect()
     }
 

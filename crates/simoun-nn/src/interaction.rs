@@ -1,28 +1,31 @@
-//! The interaction between the two paths' feature maps (Sec. 3.6), between the conv trunks
-//! and the FC heads.
+//! The interaction between the two paths' feature maps, between the conv trunks and the FC
+//! heads.
 //!
-//! - [`InteractionKind::Structural`] (Simoun's, **[R]** reconstructed): *motion structure*
-//!   from the appearance path by inter-frame attention (queries from frame `t`'s appearance
-//!   map, keys and values from frame `t-1`'s): the attended map is where each location's
-//!   content was one frame earlier, so `F^a_t - attend(F^a_t -> F^a_{t-1})` is a
-//!   feature-level variation map, projected by a 1x1 conv and added to the motion map;
-//!   *appearance structure* from the motion path by spatial gating: `sigmoid(conv1x1(F^m))`
-//!   re-weights the appearance map where things move. Both additions are scaled by
-//!   `beta` (learned from 0, or fixed), so at `beta = 0` the module is the identity.
-//! - [`InteractionKind::CrossAttention`] (Eq. 4-5): `X = softmax(Q^a K^m)`,
-//!   `F^m += V^m X`, `F^a += V^a X`, with Q, K, V from 1x1 convolutions.
+//! - [`InteractionKind::Structural`] (the paper's structural interactive module, Eq. 4-6):
+//!   every appearance map goes through a 1x1 conv; frame `t-1`'s is the query and the
+//!   other frames' (`t-2` and `t` for `k = 3`) are keys;
+//!   `X = softmax(sum_j softmax(Q^T K_j))` is an `N x N` map over positions;
+//!   `X^m = X . F^m_t^` and `X^a = X . F^a_t^` (values from two more 1x1 convs) are the
+//!   motion-appearance structure masks, and `F <- F + beta X` on both paths.
+//! - [`InteractionKind::GatedR1`] (the earlier reconstruction from the supplementary
+//!   alone): inter-frame attention from frame `t` to `t-1` gives a variation map added to
+//!   the motion map, and a sigmoid gate from the motion map re-weights the appearance map.
+//! - [`InteractionKind::CrossAttention`]: `X = softmax(Q^a K^m)`, `F^m += V^m X`,
+//!   `F^a += V^a X` (the ablation of Fig. A10).
 //! - [`InteractionKind::None`]: the paths stay independent.
 //!
-//! Keys and values are average-pooled to about `pool_to x pool_to` positions (**[R]**):
-//! full `N x N` attention over DMControl's 35x35 maps would take 1.5 M scores per sample.
+//! At `beta = 0` the structural modules are the identity.
 
 use crate::attention::attention;
 use crate::conv::ValidConv2d;
 use crate::init;
+use crate::structure_attention::structure_attention;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::pool::AvgPool2dConfig;
 use burn::tensor::activation::sigmoid;
+use burn::tensor::module::interpolate;
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -32,10 +35,42 @@ use serde::{Deserialize, Serialize};
 pub enum InteractionKind {
     /// No exchange.
     None,
-    /// Inter-frame attention and spatial gating, scaled by beta (Simoun).
+    /// The paper's structural interactive module (Eq. 4-6).
     Structural,
-    /// Vanilla cross-attention (Eq. 4-5), the ablation of Fig. A10.
+    /// The earlier reconstruction: inter-frame attention and spatial gating.
+    #[serde(rename = "gated-r1")]
+    GatedR1,
+    /// Vanilla cross-attention, the ablation of Fig. A10.
     CrossAttention,
+}
+
+impl InteractionKind {
+    /// The positions the attention runs over unless configured: the full map for the
+    /// paper's module, about 7x7 for the earlier modules (as they were run).
+    pub fn default_positions(self) -> InteractionPositions {
+        match self {
+            Self::Structural | Self::None => InteractionPositions::Full,
+            Self::GatedR1 | Self::CrossAttention => InteractionPositions::Pooled(7),
+        }
+    }
+
+    /// The query/key channels unless configured: the map's own `c` for the paper's
+    /// module (its convs keep the `c x h x w` shape), 16 for the earlier modules.
+    pub fn default_key_dim(self, channels: usize) -> usize {
+        match self {
+            Self::Structural | Self::None => channels,
+            Self::GatedR1 | Self::CrossAttention => 16,
+        }
+    }
+
+    /// The score scaling unless configured: none for the paper's module (Eq. 4 has
+    /// none), `1/sqrt(d)` for the earlier modules.
+    pub fn default_scale(self) -> AttentionScale {
+        match self {
+            Self::Structural | Self::None => AttentionScale::None,
+            Self::GatedR1 | Self::CrossAttention => AttentionScale::SqrtD,
+        }
+    }
 }
 
 /// How beta is set.
@@ -48,42 +83,82 @@ pub enum BetaMode {
     Fixed(f32),
 }
 
+/// Which positions the attention runs over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InteractionPositions {
+    /// Every position of the map (`35 x 35 = 1225` on DMControl): the paper's reading.
+    Full,
+    /// Maps average-pooled to about `N x N` positions; the masks are brought back to the
+    /// map's size bilinearly (structural) or the keys alone are pooled (the others).
+    Pooled(usize),
+}
+
+/// The scaling of attention scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AttentionScale {
+    /// Scores as they are.
+    None,
+    /// Scores divided by `sqrt(d)` (transformers' scaling).
+    SqrtD,
+}
+
 /// Builds an [`Interaction`].
 #[derive(Config, Debug)]
 pub struct InteractionConfig {
     /// Which interaction.
     pub kind: InteractionKind,
-    /// Beta of the structural module.
+    /// Beta of the structural modules.
     pub beta: BetaMode,
     /// Channels of both feature maps.
     #[config(default = 32)]
     pub channels: usize,
-    /// Query/key size of the attention.
-    #[config(default = 16)]
-    pub key_dim: usize,
-    /// Keys and values are pooled to about this many positions per side.
-    #[config(default = 7)]
-    pub pool_to: usize,
+    /// Query/key channels; `None` takes [`InteractionKind::default_key_dim`].
+    #[config(default = "None")]
+    pub key_dim: Option<usize>,
+    /// Positions of the attention; `None` takes [`InteractionKind::default_positions`].
+    #[config(default = "None")]
+    pub positions: Option<InteractionPositions>,
+    /// Score scaling; `None` takes [`InteractionKind::default_scale`].
+    #[config(default = "None")]
+    pub scale: Option<AttentionScale>,
 }
 
 impl InteractionConfig {
+    /// The query/key channels in force.
+    pub fn resolved_key_dim(&self) -> usize {
+        self.key_dim
+            .unwrap_or_else(|| self.kind.default_key_dim(self.channels))
+    }
+
     /// The module.
     pub fn init(&self, device: &Device) -> Interaction {
-        let (c, d) = (self.channels, self.key_dim);
+        let (c, d) = (self.channels, self.resolved_key_dim());
         let one = |i, o| init::conv(i, o, 1, 1, device);
+        let beta = || match self.beta {
+            BetaMode::Learned => Some(Param::from_tensor(Tensor::zeros([1], device))),
+            BetaMode::Fixed(_) => None,
+        };
+        let fixed_beta = match self.beta {
+            BetaMode::Fixed(b) => b,
+            BetaMode::Learned => 0.0,
+        };
         let structural = (self.kind == InteractionKind::Structural).then(|| Structural {
+            query: one(c, d),
+            key: one(c, d),
+            motion_value: one(c, c),
+            appearance_value: one(c, c),
+            beta: beta(),
+            fixed_beta,
+        });
+        let gated = (self.kind == InteractionKind::GatedR1).then(|| Gated {
             query: one(c, d),
             key: one(c, d),
             motion_out: one(c, c),
             gate: one(c, 1),
-            beta: match self.beta {
-                BetaMode::Learned => Some(Param::from_tensor(Tensor::zeros([1], device))),
-                BetaMode::Fixed(_) => None,
-            },
-            fixed_beta: match self.beta {
-                BetaMode::Fixed(b) => b,
-                BetaMode::Learned => 0.0,
-            },
+            beta: beta(),
+            fixed_beta,
         });
         let cross = (self.kind == InteractionKind::CrossAttention).then(|| CrossAttention {
             query_a: one(c, d),
@@ -91,11 +166,20 @@ impl InteractionConfig {
             value_m: one(c, c),
             value_a: one(c, c),
         });
+        let scale = match self.scale.unwrap_or(self.kind.default_scale()) {
+            AttentionScale::None => 1.0,
+            AttentionScale::SqrtD => 1.0 / (d as f64).sqrt(),
+        };
         Interaction {
             structural,
+            gated,
             cross,
-            key_dim: d,
-            pool_to: self.pool_to,
+            scale,
+            pool_to: match self.positions.unwrap_or(self.kind.default_positions()) {
+                InteractionPositions::Full => None,
+                InteractionPositions::Pooled(n) => Some(n.max(1)),
+            },
+            kind: self.kind,
         }
     }
 }
@@ -104,15 +188,30 @@ impl InteractionConfig {
 #[derive(Module, Debug)]
 pub struct Interaction {
     structural: Option<Structural>,
+    gated: Option<Gated>,
     cross: Option<CrossAttention>,
     #[module(skip)]
-    key_dim: usize,
+    scale: f64,
     #[module(skip)]
-    pool_to: usize,
+    pool_to: Option<usize>,
+    #[module(skip)]
+    kind: InteractionKind,
+}
+
+/// Eq. 4-6's convolutions and beta.
+#[derive(Module, Debug)]
+struct Structural {
+    query: ValidConv2d,
+    key: ValidConv2d,
+    motion_value: ValidConv2d,
+    appearance_value: ValidConv2d,
+    beta: Option<Param<Tensor<1>>>,
+    #[module(skip)]
+    fixed_beta: f32,
 }
 
 #[derive(Module, Debug)]
-struct Structural {
+struct Gated {
     query: ValidConv2d,
     key: ValidConv2d,
     motion_out: ValidConv2d,
@@ -130,26 +229,69 @@ struct CrossAttention {
     value_a: ValidConv2d,
 }
 
+fn beta_of(beta: &Option<Param<Tensor<1>>>, fixed: f32, like: &ValidConv2d) -> Tensor<1> {
+    match beta {
+        Some(b) => b.val(),
+        None => Tensor::from_floats([fixed], &like.weight.val().device()),
+    }
+}
+
 impl Interaction {
     /// The current beta (`None` for the modules without one).
     pub fn beta(&self) -> Option<Tensor<1>> {
-        self.structural.as_ref().map(|s| match &s.beta {
-            Some(b) => b.val(),
-            None => {
-                let device = s.gate.weight.val().device();
-                Tensor::from_floats([s.fixed_beta], &device)
-            }
-        })
+        if let Some(s) = &self.structural {
+            return Some(beta_of(&s.beta, s.fixed_beta, &s.query));
+        }
+        self.gated
+            .as_ref()
+            .map(|s| beta_of(&s.beta, s.fixed_beta, &s.gate))
+    }
+
+    /// How many of the newest appearance maps the module reads out of a stack of
+    /// `frames`: all of them for the paper's module, two for the gated one, one otherwise.
+    pub fn frames_read(&self, frames: usize) -> usize {
+        match self.kind {
+            InteractionKind::Structural => frames,
+            InteractionKind::GatedR1 => 2.min(frames),
+            InteractionKind::None | InteractionKind::CrossAttention => 1,
+        }
+    }
+
+    /// Whether the updated appearance map depends on the motion map (the gate and
+    /// cross-attention read it; the paper's `X^a` is made of appearance maps alone).
+    pub fn appearance_reads_motion(&self) -> bool {
+        matches!(
+            self.kind,
+            InteractionKind::GatedR1 | InteractionKind::CrossAttention
+        )
     }
 
     /// Exchanges structure between the motion map and the newest appearance map;
-    /// `appearance` holds one map per frame, oldest first. Returns the updated
-    /// `(motion, newest appearance)` maps.
+    /// `appearance` holds the newest [`Self::frames_read`] maps, oldest first. Returns the
+    /// updated `(motion, newest appearance)` maps.
     pub fn forward(&self, motion: Tensor<4>, appearance: &[Tensor<4>]) -> (Tensor<4>, Tensor<4>) {
         let current = appearance.last().expect("at least one frame").clone();
         if let Some(s) = &self.structural {
+            let beta4 = self
+                .beta()
+                .expect("structural has a beta")
+                .reshape([1, 1, 1, 1]);
+            let c = current.dims()[1];
+            let values = Tensor::cat(
+                vec![
+                    s.motion_value.forward(motion.clone()),
+                    s.appearance_value.forward(current.clone()),
+                ],
+                1,
+            );
+            let masks = self.structure_masks(s, appearance, values);
+            let x_m = masks.clone().narrow(1, 0, c);
+            let x_a = masks.narrow(1, c, c);
+            return (motion + x_m * beta4.clone(), current + x_a * beta4);
+        }
+        if let Some(s) = &self.gated {
             let previous = appearance[appearance.len().saturating_sub(2)].clone();
-            let beta = self.beta().expect("structural has a beta");
+            let beta4 = self.beta().expect("gated has a beta").reshape([1, 1, 1, 1]);
             let [b, c, h, w] = current.dims();
             let pooled = self.pool(previous);
             let attended = self.attend(
@@ -158,7 +300,6 @@ impl Interaction {
                 pooled,
             );
             let variation = current.clone() - attended.reshape([b, c, h, w]);
-            let beta4 = beta.reshape([1, 1, 1, 1]);
             let motion_structure = s.motion_out.forward(variation) * beta4.clone();
             let appearance = Self::gated(s, motion.clone(), current, beta4);
             return (motion + motion_structure, appearance);
@@ -187,19 +328,33 @@ impl Interaction {
         (motion, current)
     }
 
-    /// The updated newest appearance map alone, as [`Self::forward`] returns it: it
-    /// depends on the motion map and the newest appearance map only (frame `t-1` and the
-    /// attention feed the motion path), so callers that need only the appearance feature
-    /// (L_con's keys) skip the rest.
-    pub fn appearance(&self, motion: Tensor<4>, current: Tensor<4>) -> Tensor<4> {
+    /// The updated newest appearance map alone, as [`Self::forward`] returns it, from the
+    /// same appearance maps; `motion` is read only where
+    /// [`Self::appearance_reads_motion`] (callers that need only the appearance feature,
+    /// L_con's views, skip the motion trunk otherwise).
+    pub fn appearance(&self, motion: Option<Tensor<4>>, appearance: &[Tensor<4>]) -> Tensor<4> {
+        let current = appearance.last().expect("at least one frame").clone();
+        let motion = || {
+            motion
+                .clone()
+                .expect("this interaction reads the motion map")
+        };
         if let Some(s) = &self.structural {
-            let beta = self.beta().expect("structural has a beta");
-            return Self::gated(s, motion, current, beta.reshape([1, 1, 1, 1]));
+            let beta4 = self
+                .beta()
+                .expect("structural has a beta")
+                .reshape([1, 1, 1, 1]);
+            let values = s.appearance_value.forward(current.clone());
+            return current + self.structure_masks(s, appearance, values) * beta4;
+        }
+        if let Some(s) = &self.gated {
+            let beta = self.beta().expect("gated has a beta");
+            return Self::gated(s, motion(), current, beta.reshape([1, 1, 1, 1]));
         }
         if let Some(x) = &self.cross {
             let attended = self.attend(
                 x.query_a.forward(current.clone()),
-                x.key_m.forward(self.pool(motion)),
+                x.key_m.forward(self.pool(motion())),
                 x.value_a.forward(self.pool(current.clone())),
             );
             return Self::attended_appearance(current, attended);
@@ -207,8 +362,50 @@ impl Interaction {
         current
     }
 
-    /// The structural module's appearance map: `F^a + F^a sigmoid(conv1x1(F^m)) beta`.
-    fn gated(s: &Structural, motion: Tensor<4>, current: Tensor<4>, beta4: Tensor<4>) -> Tensor<4> {
+    /// Eq. 4-5: `X . V` for value maps `values` `[B, C, h, w]` (the motion and/or the
+    /// appearance value), with the query from frame `t-1` and every other frame of the
+    /// stack as a key; `[B, C, h, w]`.
+    fn structure_masks(
+        &self,
+        s: &Structural,
+        appearance: &[Tensor<4>],
+        values: Tensor<4>,
+    ) -> Tensor<4> {
+        let n = appearance.len();
+        let [b, c, h, w] = values.dims();
+        // Frame t-1 is the query; with a single frame (k = 1) it queries itself.
+        let query_index = n.saturating_sub(2);
+        let key_maps: Vec<Tensor<4>> = (0..n)
+            .filter(|&i| i != query_index || n == 1)
+            .map(|i| self.pool(s.key.forward(appearance[i].clone())))
+            .collect();
+        let query = self.pool(s.query.forward(appearance[query_index].clone()));
+        let values = self.pool(values);
+        let [_, d, hp, wp] = query.dims();
+        let keys: Vec<Tensor<4>> = key_maps
+            .into_iter()
+            .map(|k| k.reshape([b, 1, d, hp * wp]))
+            .collect();
+        let masks = structure_attention(
+            query.reshape([b, d, hp * wp]),
+            Tensor::cat(keys, 1),
+            values.reshape([b, c, hp * wp]),
+            self.scale,
+        )
+        .reshape([b, c, hp, wp]);
+        if (hp, wp) == (h, w) {
+            return masks;
+        }
+        interpolate(
+            masks,
+            InterpolateOptions::new(InterpolateMode::Bilinear)
+                .with_align_corners(false)
+                .with_output_size([h, w]),
+        )
+    }
+
+    /// The gated module's appearance map: `F^a + F^a sigmoid(conv1x1(F^m)) beta`.
+    fn gated(s: &Gated, motion: Tensor<4>, current: Tensor<4>, beta4: Tensor<4>) -> Tensor<4> {
         let gate = sigmoid(s.gate.forward(motion));
         current.clone() + current * gate * beta4
     }
@@ -220,25 +417,29 @@ impl Interaction {
         current + attended.reshape(dims)
     }
 
+    /// The map average-pooled to about `pool_to x pool_to` positions (unchanged at full
+    /// resolution).
     fn pool(&self, map: Tensor<4>) -> Tensor<4> {
+        let Some(pool_to) = self.pool_to else {
+            return map;
+        };
         let [_, _, h, w] = map.dims();
-        let kh = (h / self.pool_to).max(1);
-        let kw = (w / self.pool_to).max(1);
+        let kh = (h / pool_to).max(1);
+        let kw = (w / pool_to).max(1);
         if kh == 1 && kw == 1 {
             return map;
         }
         AvgPool2dConfig::new([kh, kw]).init().forward(map)
     }
 
-    /// `V softmax(Q^T K / sqrt(d))^T` of queries `[B, d, h, w]` over keys and values
+    /// `V softmax(scale Q^T K)^T` of queries `[B, d, h, w]` over keys and values
     /// `[B, d | C, hp, wp]`: `[B, C, h w]`.
     fn attend(&self, q: Tensor<4>, k: Tensor<4>, v: Tensor<4>) -> Tensor<3> {
-        let scale = 1.0 / (self.key_dim as f64).sqrt();
         attention(
             q.flatten::<3>(2, 3),
             k.flatten::<3>(2, 3),
             v.flatten::<3>(2, 3),
-            scale,
+            self.scale,
         )
     }
 }

@@ -21,6 +21,7 @@ pub mod init;
 pub mod interaction;
 pub mod mlp;
 pub mod softmax;
+pub mod structure_attention;
 pub mod trunk;
 
 pub use actor::{Actor, ActorConfig, PolicySample};
@@ -29,6 +30,8 @@ pub use critic::{TwinCritic, TwinCriticConfig};
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
 pub use fusion::{Fusion, FusionKind};
 pub use head::{FeatureHead, FeatureHeadConfig};
-pub use interaction::{BetaMode, Interaction, InteractionConfig, InteractionKind};
+pub use interaction::{
+    AttentionScale, BetaMode, Interaction, InteractionConfig, InteractionKind, InteractionPositions,
+};
 pub use mlp::{Mlp, MlpConfig};
 pub use trunk::{ConvTrunk, ConvTrunkConfig};

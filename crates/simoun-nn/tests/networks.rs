@@ -126,7 +126,11 @@ fn fixed_beta_changes_the_maps_and_cross_attention_runs() {
     let maps: Vec<Tensor<4>> = (0..2)
         .map(|_| Tensor::random([2, 32, 12, 12], Distribution::Normal(0.0, 1.0), &device))
         .collect();
-    for kind in [InteractionKind::Structural, InteractionKind::CrossAttention] {
+    for kind in [
+        InteractionKind::Structural,
+        InteractionKind::GatedR1,
+        InteractionKind::CrossAttention,
+    ] {
         let module = InteractionConfig::new(kind, BetaMode::Fixed(0.5)).init(&device);
         let (m, a) = module.forward(motion.clone(), &maps);
         assert_eq!(m.dims(), [2, 32, 12, 12]);
@@ -185,7 +189,7 @@ fn encoder_shapes_for_every_stack_size_and_the_driving_input() {
         let config = DualPathConfig::new(k, 64, 64);
         let encoder = config.init(&device);
         let x = frames(2, k, 64, 64, &device);
-        let out = encoder.forward(x.clone(), x);
+        let out = encoder.forward(x);
         assert_eq!(out.state.dims(), [2, config.state_dim()]);
         assert_eq!(out.motion.dims(), [2, 50]);
         for v in to_vec(out.state) {
@@ -198,20 +202,33 @@ fn encoder_shapes_for_every_stack_size_and_the_driving_input() {
         .with_fusion(FusionKind::Bilinear);
     let encoder = driving.init(&device);
     let x = frames(2, 3, 84, 252, &device);
-    assert_eq!(encoder.forward(x.clone(), x).state.dims(), [2, 50]);
+    assert_eq!(encoder.forward(x).state.dims(), [2, 50]);
 }
 
 #[test]
-fn augmentation_never_reaches_the_motion_path() {
+fn an_augmented_view_reaches_only_the_appearance_feature() {
     let device = device();
-    let encoder = DualPathConfig::new(3, 48, 48).init(&device);
     let raw = frames(2, 3, 48, 48, &device);
-    let augmented = frames(2, 3, 48, 48, &device);
-    let a = encoder.forward(raw.clone(), raw.clone());
-    let b = encoder.forward(raw, augmented);
-    // beta = 0 at init: the motion feature depends on the raw residuals alone.
-    assert_eq!(max_abs_diff(&to_vec(a.motion), &to_vec(b.motion)), 0.0);
-    assert!(max_abs_diff(&to_vec(a.appearance), &to_vec(b.appearance)) > 1e-4);
+    let view = frames(2, 3, 48, 48, &device);
+    // beta != 0: the module's masks reach both paths.
+    let encoder = DualPathConfig::new(3, 48, 48)
+        .with_beta(BetaMode::Fixed(0.5))
+        .init(&device);
+    // The paper's X^a is made of appearance maps alone: the view's feature does not
+    // depend on the clean frames at all, and differs from the clean frames' feature.
+    let a = encoder.appearance(raw.clone(), view.clone());
+    let b = encoder.appearance(frames(2, 3, 48, 48, &device), view.clone());
+    assert_eq!(max_abs_diff(&to_vec(a.clone()), &to_vec(b)), 0.0);
+    let clean = encoder.forward(raw.clone());
+    assert!(max_abs_diff(&to_vec(a), &to_vec(clean.appearance)) > 1e-4);
+    // The gated module reads the motion map: from the clean frames, never the view.
+    let gated = DualPathConfig::new(3, 48, 48)
+        .with_interaction(InteractionKind::GatedR1)
+        .with_beta(BetaMode::Fixed(0.5))
+        .init(&device);
+    let a = gated.appearance(raw.clone(), view.clone());
+    let b = gated.appearance(frames(2, 3, 48, 48, &device), view);
+    assert!(max_abs_diff(&to_vec(a), &to_vec(b)) > 1e-5);
 }
 
 #[test]
@@ -225,38 +242,127 @@ fn static_frames_give_zero_residuals() {
     let other = Tensor::<5>::random([1, 1, 3, 48, 48], Distribution::Uniform(0.0, 1.0), &device)
         .repeat_dim(1, 3);
     // Two different static scenes: identical motion features (all residuals are zero).
-    let a = encoder.forward(still.clone(), still);
-    let b = encoder.forward(other.clone(), other);
+    let a = encoder.forward(still);
+    let b = encoder.forward(other);
     assert!(max_abs_diff(&to_vec(a.motion), &to_vec(b.motion)) < 1e-6);
 }
 
 #[test]
 fn appearance_alone_equals_the_full_encoders_appearance() {
     let device = device();
-    let raw = frames(2, 3, 48, 48, &device);
-    let augmented = frames(2, 3, 48, 48, &device);
+    let obs = frames(2, 3, 48, 48, &device);
     for kind in [
         InteractionKind::Structural,
+        InteractionKind::GatedR1,
         InteractionKind::CrossAttention,
         InteractionKind::None,
     ] {
-        // beta != 0, so the motion path's gate reaches the appearance map.
+        // beta != 0, so the module changes the appearance map.
         let encoder = DualPathConfig::new(3, 48, 48)
             .with_interaction(kind)
             .with_beta(BetaMode::Fixed(0.5))
             .init(&device);
-        let full = encoder.forward(raw.clone(), augmented.clone()).appearance;
-        let alone = encoder.appearance(raw.clone(), augmented.clone());
+        let full = encoder.forward(obs.clone()).appearance;
+        let alone = encoder.appearance(obs.clone(), obs.clone());
         assert_eq!(alone.dims(), [2, 50]);
         let diff = max_abs_diff(&to_vec(full), &to_vec(alone));
         assert!(diff < 1e-6, "{kind:?}: {diff}");
     }
-    // Without the interaction the motion input would not matter; with it, it does.
-    let encoder = DualPathConfig::new(3, 48, 48)
-        .with_beta(BetaMode::Fixed(0.5))
+}
+
+/// Every float parameter of a module in visiting order (field order: weight, then bias).
+fn parameters<M: burn::module::Module>(module: &M) -> Vec<Vec<f32>> {
+    use burn::module::{ModuleVisitor, Param};
+    struct Grab(Vec<Vec<f32>>);
+    impl ModuleVisitor for Grab {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.0
+                .push(param.val().into_data().try_to_vec::<f32>().unwrap());
+        }
+    }
+    let mut grab = Grab(Vec::new());
+    module.visit(&mut grab);
+    grab.0
+}
+
+/// A 1x1 conv `[C_out, C_in]` plus bias on one item's map `[C_in, N]`, in f64.
+fn conv1x1(w: &[f32], bias: &[f32], map: &[f32], c_in: usize, n: usize) -> Vec<f64> {
+    let c_out = bias.len();
+    let mut out = vec![0.0; c_out * n];
+    for o in 0..c_out {
+        for p in 0..n {
+            let mut acc = f64::from(bias[o]);
+            for i in 0..c_in {
+                acc += f64::from(w[o * c_in + i]) * f64::from(map[i * n + p]);
+            }
+            out[o * n + p] = acc;
+        }
+    }
+    out
+}
+
+/// Softmax of each row of an `rows x len` matrix, in f64.
+fn softmax_rows(x: &mut [f64], len: usize) {
+    for row in x.chunks_mut(len) {
+        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let sum: f64 = row.iter().map(|v| (v - max).exp()).sum();
+        row.iter_mut().for_each(|v| *v = (*v - max).exp() / sum);
+    }
+}
+
+#[test]
+fn structural_module_equals_eq_4_to_6_evaluated_directly() {
+    let device = device();
+    let (b, c, h, w, beta) = (2, 4, 3, 5, 0.7f32);
+    let n = h * w;
+    let module = InteractionConfig::new(InteractionKind::Structural, BetaMode::Fixed(beta))
+        .with_channels(c)
         .init(&device);
-    let moved = frames(2, 3, 48, 48, &device);
-    let a = encoder.appearance(raw, augmented.clone());
-    let b = encoder.appearance(moved, augmented);
-    assert!(max_abs_diff(&to_vec(a), &to_vec(b)) > 1e-5);
+    let normal = || Tensor::<4>::random([b, c, h, w], Distribution::Normal(0.0, 1.0), &device);
+    let motion = normal();
+    let maps = [normal(), normal(), normal()];
+    let (got_m, got_a) = module.forward(motion.clone(), &maps);
+    let (got_m, got_a) = (to_vec(got_m), to_vec(got_a));
+    // Parameters in field order: query, key, motion value, appearance value (weight, bias).
+    let p = parameters(&module);
+    let motion = to_vec(motion);
+    let maps: Vec<Vec<f32>> = maps.iter().map(|m| to_vec(m.clone())).collect();
+    let item = |v: &[f32], i: usize| v[i * c * n..(i + 1) * c * n].to_vec();
+    for i in 0..b {
+        let (f_m, f_a) = (item(&motion, i), [0, 1, 2].map(|t| item(&maps[t], i)));
+        // ^: the 1x1 convolutions. Query from frame t-1, keys from t-2 and t.
+        let q = conv1x1(&p[0], &p[1], &f_a[1], c, n);
+        let keys = [
+            conv1x1(&p[2], &p[3], &f_a[0], c, n),
+            conv1x1(&p[2], &p[3], &f_a[2], c, n),
+        ];
+        let v_m = conv1x1(&p[4], &p[5], &f_m, c, n);
+        let v_a = conv1x1(&p[6], &p[7], &f_a[2], c, n);
+        // Eq. 4: X = softmax(softmax(F_{t-2}^T F_{t-1}) + softmax(F_t^T F_{t-1})), one row
+        // per query position of t-1, over the key positions.
+        let mut x = vec![0.0f64; n * n];
+        for k in &keys {
+            let mut s = vec![0.0f64; n * n];
+            for qi in 0..n {
+                for kj in 0..n {
+                    s[qi * n + kj] = (0..c).map(|d| q[d * n + qi] * k[d * n + kj]).sum();
+                }
+            }
+            softmax_rows(&mut s, n);
+            x.iter_mut().zip(&s).for_each(|(x, s)| *x += s);
+        }
+        softmax_rows(&mut x, n);
+        // Eq. 5-6: X^m = X . F^m^, X^a = X . F^a_t^; F <- F + beta X.
+        for ch in 0..c {
+            for qi in 0..n {
+                let x_m: f64 = (0..n).map(|kj| x[qi * n + kj] * v_m[ch * n + kj]).sum();
+                let x_a: f64 = (0..n).map(|kj| x[qi * n + kj] * v_a[ch * n + kj]).sum();
+                let at = i * c * n + ch * n + qi;
+                let want_m = f64::from(f_m[ch * n + qi]) + f64::from(beta) * x_m;
+                let want_a = f64::from(f_a[2][ch * n + qi]) + f64::from(beta) * x_a;
+                assert!((f64::from(got_m[at]) - want_m).abs() < 1e-4, "F^m[{at}]");
+                assert!((f64::from(got_a[at]) - want_a).abs() < 1e-4, "F^a[{at}]");
+            }
+        }
+    }
 }

@@ -1,8 +1,8 @@
 //! Every hyperparameter of the agent, with Table A2's DMControl defaults.
 
 use serde::{Deserialize, Serialize};
-use simoun_losses::{Augmentation, CuriosityKind};
-use simoun_nn::{BetaMode, FusionKind, InteractionKind};
+use simoun_losses::{Augmentation, CuriosityKind, CuriosityScale, Similarity, TransitionTarget};
+use simoun_nn::{AttentionScale, BetaMode, FusionKind, InteractionKind, InteractionPositions};
 
 /// Which auxiliary terms of Eq. 2 are on (Fig. A5 removes one at a time).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,6 +46,18 @@ pub struct EncoderSettings {
     pub interaction: InteractionKind,
     /// Beta of the structural interaction.
     pub beta: BetaMode,
+    /// Query/key channels of the interaction (absent: the kind's default, the map's 32
+    /// channels for `structural`, 16 for the others).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interaction_key_dim: Option<usize>,
+    /// Positions of the interaction's attention, `"full"` or `{ pooled = N }` (absent:
+    /// the kind's default, full for `structural`, `{ pooled = 7 }` for the others).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interaction_positions: Option<InteractionPositions>,
+    /// Score scaling, `"none"` or `"sqrt-d"` (absent: the kind's default, none for
+    /// `structural`, `sqrt-d` for the others).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interaction_scale: Option<AttentionScale>,
     /// Fusion of the two features.
     pub fusion: FusionKind,
 }
@@ -62,6 +74,9 @@ impl EncoderSettings {
             tanh: true,
             interaction: InteractionKind::Structural,
             beta: BetaMode::Learned,
+            interaction_key_dim: None,
+            interaction_positions: None,
+            interaction_scale: None,
             fusion: FusionKind::Concat,
         }
     }
@@ -102,10 +117,19 @@ pub struct AgentConfig {
     pub aux_hidden_dim: usize,
     /// The auxiliary losses.
     pub losses: LossSwitches,
-    /// Augmentation of the appearance path.
+    /// Which encoder gives L_tran's target `f^m_{t+1}`.
+    #[serde(default = "default_transition_target")]
+    pub transition_target: TransitionTarget,
+    /// L_con's similarity: `bilinear` (CURL) or `dot` (Eq. 3 as printed).
+    #[serde(default = "default_similarity")]
+    pub contrastive_similarity: Similarity,
+    /// Augmentation of L_con's views (never of the RL losses' frames).
     pub augmentation: Augmentation,
     /// Intrinsic reward.
     pub curiosity: CuriosityKind,
+    /// Normalisation of the intrinsic reward: `max-ratio` (Eq. 13) or `rms`.
+    #[serde(default = "default_curiosity_scale")]
+    pub curiosity_scale: CuriosityScale,
     /// Curiosity temperature `C`.
     pub curiosity_c: f64,
     /// Curiosity decay `lambda` per env step.
@@ -133,8 +157,11 @@ impl AgentConfig {
             hidden_dim: 1024,
             aux_hidden_dim: 512,
             losses: LossSwitches::default(),
+            transition_target: default_transition_target(),
+            contrastive_similarity: default_similarity(),
             augmentation: Augmentation::Conv,
             curiosity: CuriosityKind::Simoun,
+            curiosity_scale: default_curiosity_scale(),
             curiosity_c: 0.2,
             curiosity_lambda: 2e-5,
             encoder: Some(EncoderSettings::dmc(frames, size)),
@@ -155,6 +182,18 @@ impl AgentConfig {
             ..Self::simoun_dmc(3, 84)
         }
     }
+}
+
+fn default_transition_target() -> TransitionTarget {
+    TransitionTarget::Momentum
+}
+
+fn default_similarity() -> Similarity {
+    Similarity::Bilinear
+}
+
+fn default_curiosity_scale() -> CuriosityScale {
+    CuriosityScale::MaxRatio
 }
 
 /// A configuration value the agent cannot run with.
@@ -210,6 +249,15 @@ impl AgentConfig {
             }
             if e.height < 16 || e.width < 16 {
                 return err("encoder.height/width", "frames must be at least 16x16");
+            }
+            if e.interaction_key_dim == Some(0) {
+                return err("encoder.interaction_key_dim", "must be at least 1");
+            }
+            if e.interaction_positions == Some(InteractionPositions::Pooled(0)) {
+                return err(
+                    "encoder.interaction_positions",
+                    "pooled size must be at least 1",
+                );
             }
         }
         Ok(())

@@ -7,13 +7,14 @@ mod common;
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::{Device, Tensor};
-use common::params;
+use common::{params, rng_turn};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use simoun_nn::MlpConfig;
 use simoun_sac::{Agent, AgentConfig, EncoderSettings, soft_update};
 
 #[test]
 fn soft_update_blends_parameters() {
+    let _turn = rng_turn();
     for device in [Device::flex(), Device::flex().autodiff(), Device::ndarray()] {
         device.seed(1);
         // A 256 x 256 layer: the host blend splits it into several chunks.
@@ -49,6 +50,7 @@ fn soft_update_blends_parameters() {
 
 #[test]
 fn state_sac_finds_the_best_action_of_a_bandit() {
+    let _turn = rng_turn();
     // One-step episodes: reward = 1 - |a - 0.5| * 2, terminal. The mean action must go to 0.5.
     let device = Device::flex().autodiff();
     let mut config = AgentConfig::state_sac();
@@ -70,6 +72,7 @@ fn state_sac_finds_the_best_action_of_a_bandit() {
 
 #[test]
 fn simoun_update_runs_and_trains_beta_alpha_and_every_loss() {
+    let _turn = rng_turn();
     let device = Device::flex().autodiff();
     let mut config = AgentConfig::simoun_dmc(3, 32);
     config.hidden_dim = 32;
@@ -121,6 +124,7 @@ fn simoun_update_runs_and_trains_beta_alpha_and_every_loss() {
 
 #[test]
 fn bad_configs_name_the_field() {
+    let _turn = rng_turn();
     let device = Device::flex().autodiff();
     let mut config = AgentConfig::state_sac();
     config.actor_update_every = 0;
@@ -140,6 +144,7 @@ fn bad_configs_name_the_field() {
 
 #[test]
 fn every_curiosity_kind_adds_a_bonus_and_none_adds_nothing() {
+    let _turn = rng_turn();
     use simoun_losses::CuriosityKind;
     let device = Device::flex().autodiff();
     let mut rng = StdRng::seed_from_u64(3);
@@ -165,5 +170,121 @@ fn every_curiosity_kind_adds_a_bonus_and_none_adds_nothing() {
             kind != CuriosityKind::None,
             "{kind:?}"
         );
+    }
+}
+
+/// A pixel batch built directly: clean frames `obs`/`next`, and L_con's two views.
+fn batch_with_views(
+    device: &Device,
+    shape: [usize; 5],
+    [obs, next, query, key]: [&[f32]; 4],
+    action: &[f32],
+) -> simoun_sac::BatchTensors {
+    use burn::tensor::TensorData;
+    let t = |v: &[f32]| Tensor::<5>::from_data(TensorData::new(v.to_vec(), shape), device);
+    let b = shape[0];
+    let col = |v: f32| Tensor::<2>::from_data(TensorData::new(vec![v; b], [b, 1]), device);
+    simoun_sac::BatchTensors {
+        obs: t(obs),
+        next_obs: t(next),
+        obs_query: t(query),
+        obs_key: t(key),
+        action: Tensor::from_data(
+            TensorData::new(action.to_vec(), [b, action.len() / b]),
+            device,
+        ),
+        reward: col(0.5),
+        not_done: col(1.0),
+    }
+}
+
+fn unit_values(rng: &mut StdRng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| rng.random_range(0.0..1.0)).collect()
+}
+
+#[test]
+fn augmented_views_reach_only_l_con_at_a_nonzero_beta() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut rng = StdRng::seed_from_u64(5);
+    let shape = [3, 3, 3, 32, 32];
+    let n = shape.iter().product();
+    let (obs, next) = (unit_values(&mut rng, n), unit_values(&mut rng, n));
+    let views: Vec<Vec<f32>> = (0..4).map(|_| unit_values(&mut rng, n)).collect();
+    let action: Vec<f32> = (0..6).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let run = |query: &[f32], key: &[f32]| {
+        let mut config = AgentConfig::simoun_dmc(3, 32);
+        config.hidden_dim = 32;
+        config.aux_hidden_dim = 32;
+        if let Some(e) = &mut config.encoder {
+            e.beta = simoun_nn::BetaMode::Fixed(0.5);
+        }
+        let mut agent = Agent::new(config, 0, 2, &device, 0).unwrap();
+        let batch = batch_with_views(&device, shape, [&obs, &next, query, key], &action);
+        agent.update(&batch, 0)
+    };
+    let a = run(&views[0], &views[1]);
+    let b = run(&views[2], &views[3]);
+
+    // L_Q reads the critic's state, L_tran the motion feature, L_re the state, the
+    // curiosity the clean next stack: none of them sees the views.
+    assert_eq!(a.critic_loss, b.critic_loss);
+    assert_eq!(a.transition_loss, b.transition_loss);
+    assert_eq!(a.reward_loss, b.reward_loss);
+    assert_eq!(a.intrinsic_reward, b.intrinsic_reward);
+    assert_eq!(a.actor_loss, b.actor_loss);
+    assert_ne!(
+        a.contrastive_loss, b.contrastive_loss,
+        "L_con reads the views"
+    );
+}
+
+#[test]
+fn l_pi_leaves_the_encoder_alone_and_each_auxiliary_loss_moves_it() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut rng = StdRng::seed_from_u64(6);
+    let shape = [4, 3, 3, 32, 32];
+    let n = shape.iter().product();
+    let batches: Vec<[Vec<f32>; 4]> = (0..2)
+        .map(|_| std::array::from_fn(|_| unit_values(&mut rng, n)))
+        .collect();
+    let action: Vec<f32> = (0..8).map(|_| rng.random_range(-1.0..1.0)).collect();
+    // The encoder's parameters after two updates with the given losses and actor period.
+    let encoder_after = |[tran, con, re]: [bool; 3], actor_every: u64| {
+        let mut config = AgentConfig::simoun_dmc(3, 32);
+        config.hidden_dim = 32;
+        config.aux_hidden_dim = 32;
+        config.curiosity = simoun_losses::CuriosityKind::None;
+        config.losses = simoun_sac::LossSwitches {
+            transition: tran,
+            contrastive: con,
+            reward: re,
+        };
+        config.actor_update_every = actor_every;
+        let mut agent = Agent::new(config, 0, 2, &device, 0).unwrap();
+        for (step, [o, x, q, k]) in batches.iter().enumerate() {
+            let batch = batch_with_views(&device, shape, [o, x, q, k], &action);
+            agent.update(&batch, step as u64);
+        }
+        params(agent.encoder().expect("a pixel encoder"))
+    };
+    let q_only = encoder_after([false; 3], 2);
+    // The actor also steps at the second update with a period of 1: the encoder is the same.
+    let other = encoder_after([false; 3], 1);
+    let d = q_only
+        .iter()
+        .zip(&other)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(d == 0.0, "L_pi changed the encoder: {d}");
+    for (losses, name) in [
+        ([true, false, false], "L_tran"),
+        ([false, true, false], "L_con"),
+        ([false, false, true], "L_re"),
+    ] {
+        let with = encoder_after(losses, 2);
+        let moved = with.iter().zip(&q_only).filter(|(a, b)| a != b).count();
+        assert!(moved > 0, "{name} does not reach the encoder");
     }
 }

@@ -90,6 +90,42 @@ pub(crate) fn scaled_grad_in_place(grad: &mut [f32], y: &[f32], row: usize, scal
     scaled_grad_rows_in_place(grad, y, row, scale);
 }
 
+/// The same gradient as [`scaled_grad_in_place`] written over the softmax output `y`
+/// instead: `y <- scale y (grad - sum(grad y))` per row, so one output gradient serves
+/// several softmaxes (the structure attention's inner ones) without a copy.
+pub(crate) fn scaled_grad_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
+    assert_eq!(
+        grad.len(),
+        y.len(),
+        "softmax backward: output and gradient lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    if cpu_has_avx512() {
+        // SAFETY: the CPU has AVX-512F (checked just above).
+        unsafe { scaled_grad_rows_over_output_avx512(y, grad, row, scale) };
+        return;
+    }
+    scaled_grad_rows_over_output(y, grad, row, scale);
+}
+
+/// [`scaled_grad_rows_over_output`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn scaled_grad_rows_over_output_avx512(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
+    scaled_grad_rows_over_output(y, grad, row, scale);
+}
+
+/// `scale y (grad - sum(grad y))` of each row, over `y`.
+#[inline(always)]
+fn scaled_grad_rows_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
+    for (y, g) in y.chunks_mut(row).zip(grad.chunks(row)) {
+        let dot = lane_dot(y, g);
+        for (y, g) in y.iter_mut().zip(g) {
+            *y *= scale * (*g - dot);
+        }
+    }
+}
+
 /// [`forward_rows`] compiled for AVX-512 (16 lanes instead of the baseline's 4).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]

@@ -19,7 +19,8 @@ use rayon::prelude::*;
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{
     Augmentation, Contrastive, ContrastiveConfig, Curiosity, CuriosityConfig, CuriosityKind,
-    FICM_SIDE, IntrinsicScale, RewardModel, TransitionModel, mse, random_conv, random_shift,
+    FICM_SIDE, IntrinsicScale, RewardModel, TransitionModel, TransitionTarget, mse, random_conv,
+    random_shift,
 };
 use simoun_nn::{
     Actor, ActorConfig, DualPathConfig, DualPathEncoder, EncoderOutput, TwinCritic,
@@ -30,13 +31,14 @@ use simoun_nn::{
 /// `[B, S]` for states (then stored as `[B, 1, 1, 1, S]`).
 #[derive(Debug, Clone)]
 pub struct BatchTensors {
-    /// Observations (never augmented: the motion path's input).
+    /// Observations, never augmented: what `L_Q`, `L_pi`, `L_tran`, `L_re` and the
+    /// curiosity read (Sec. 3.2: augmented frames serve representation learning only).
     pub obs: Tensor<5>,
-    /// Next observations.
+    /// Next observations, never augmented.
     pub next_obs: Tensor<5>,
-    /// Observations as the online appearance path sees them (augmented).
+    /// L_con's query view of the observations (augmented), for the online encoder.
     pub obs_query: Tensor<5>,
-    /// Observations as the momentum encoder sees them for contrastive keys (augmented).
+    /// L_con's key view (augmented), for the momentum encoder.
     pub obs_key: Tensor<5>,
     /// Actions `[B, A]`.
     pub action: Tensor<2>,
@@ -138,6 +140,9 @@ impl Agent {
                     .with_tanh(e.tanh)
                     .with_interaction(e.interaction)
                     .with_beta(e.beta)
+                    .with_interaction_key_dim(e.interaction_key_dim)
+                    .with_interaction_positions(e.interaction_positions)
+                    .with_interaction_scale(e.interaction_scale)
                     .with_fusion(e.fusion);
                 let online = enc.init(device);
                 let target = online.clone().no_grad();
@@ -165,8 +170,11 @@ impl Agent {
                 .then(|| TransitionModel::new(d_feature, action_dim, h, device)),
             reward_model: (pixels && config.losses.reward)
                 .then(|| RewardModel::new(d_state, action_dim, h, device)),
-            contrastive: (pixels && config.losses.contrastive)
-                .then(|| ContrastiveConfig::new(d_feature).init(device)),
+            contrastive: (pixels && config.losses.contrastive).then(|| {
+                ContrastiveConfig::new(d_feature)
+                    .with_similarity(config.contrastive_similarity)
+                    .init(device)
+            }),
             curiosity: CuriosityConfig::new(
                 if pixels {
                     config.curiosity
@@ -178,7 +186,11 @@ impl Agent {
                 action_dim,
             )
             .init(device),
-            intrinsic: IntrinsicScale::new(config.curiosity_c, config.curiosity_lambda),
+            intrinsic: IntrinsicScale::new(
+                config.curiosity_c,
+                config.curiosity_lambda,
+                config.curiosity_scale,
+            ),
             critic_optim: adam(config.adam_beta1),
             actor_optim: adam(config.adam_beta1),
             alpha_optim: adam(config.alpha_beta1),
@@ -202,28 +214,54 @@ impl Agent {
         self.updates
     }
 
+    /// The online pixel encoder (`None` in state mode).
+    pub fn encoder(&self) -> Option<&DualPathEncoder> {
+        self.encoders.as_ref().map(|e| &e.online)
+    }
+
     /// The device the agent lives on.
     pub fn device(&self) -> &Device {
         &self.device
     }
 
-    fn encode(&self, obs: Tensor<5>, appearance: Tensor<5>, which: Encoder) -> EncoderOutput {
-        match &self.encoders {
-            Some(e) => match which {
-                Encoder::Online => e.online.forward(obs, appearance),
-                // Not recorded for backward: the graph would hold every activation.
-                Encoder::OnlineUntracked => e.online.clone().no_grad().forward(obs, appearance),
-                Encoder::Target => e.target.forward(obs, appearance),
-            },
-            None => {
-                let [b, _, _, _, s] = obs.dims();
-                let state = obs.reshape([b, s]);
-                EncoderOutput {
-                    state: state.clone(),
-                    motion: state.clone(),
-                    appearance: state,
-                }
+    /// The state and features of clean observations, from the encoder `which`.
+    fn encode(&self, obs: Tensor<5>, which: Encoder) -> EncoderOutput {
+        self.encode_with_frames(obs, which, false).0
+    }
+
+    /// [`Self::encode`], with the per-frame appearance features of the stack when
+    /// `with_frames` (Eq. 13 reads them).
+    fn encode_with_frames(
+        &self,
+        obs: Tensor<5>,
+        which: Encoder,
+        with_frames: bool,
+    ) -> (EncoderOutput, Option<Vec<Tensor<2>>>) {
+        let Some(e) = &self.encoders else {
+            let [b, _, _, _, s] = obs.dims();
+            let state = obs.reshape([b, s]);
+            let out = EncoderOutput {
+                state: state.clone(),
+                motion: state.clone(),
+                appearance: state,
+            };
+            return (out, None);
+        };
+        let untracked;
+        let encoder = match which {
+            Encoder::Online => &e.online,
+            // Not recorded for backward: the graph would hold every activation.
+            Encoder::OnlineUntracked => {
+                untracked = e.online.clone().no_grad();
+                &untracked
             }
+            Encoder::Target => &e.target,
+        };
+        if with_frames {
+            let (out, frames) = encoder.forward_with_frame_features(obs);
+            (out, Some(frames))
+        } else {
+            (encoder.forward(obs), None)
         }
     }
 
@@ -235,7 +273,20 @@ impl Agent {
                 .target
                 .appearance(batch.obs.clone(), batch.obs_key.clone()),
             None => {
-                self.encode(batch.obs.clone(), batch.obs_key.clone(), Encoder::Target)
+                self.encode(batch.obs_key.clone(), Encoder::Target)
+                    .appearance
+            }
+        }
+    }
+
+    /// L_con's queries: the online encoder's appearance feature of the query view.
+    fn query_features(&self, batch: &BatchTensors) -> Tensor<2> {
+        match &self.encoders {
+            Some(e) => e
+                .online
+                .appearance(batch.obs.clone(), batch.obs_query.clone()),
+            None => {
+                self.encode(batch.obs_query.clone(), Encoder::Online)
                     .appearance
             }
         }
@@ -345,56 +396,64 @@ impl Agent {
         }
     }
 
-    /// One update, Eq. 2: latents once; `L_Q + L_tran + L_con + L_re` (+ the curiosity
-    /// models' own loss) in one backward pass; then actor and alpha every
-    /// `actor_update_every` updates; then the momentum targets every `target_update_every`.
+    /// One update, Eq. 14: latents of the clean frames once; `L_Q + L_tran + L_con +
+    /// L_re` (+ the curiosity models' own loss) in one backward pass; then actor and alpha
+    /// every `actor_update_every` updates; then the momentum targets every
+    /// `target_update_every`. Only L_con sees augmented views.
     pub fn update(&mut self, batch: &BatchTensors, env_step: u64) -> UpdateStats {
         let mut stats = UpdateStats::default();
-        // Latents: online on the augmented view, momentum encoder on the next observation
-        // (shared by the critic target, L_tran and the curiosity), online on the next
-        // observation for the policy's next action.
-        let online = self.encode(batch.obs.clone(), batch.obs_query.clone(), Encoder::Online);
-        let next_target = self.encode(
-            batch.next_obs.clone(),
-            batch.next_obs.clone(),
-            Encoder::Target,
+        // Latents of the clean frames: online (tracked) for the losses, the momentum
+        // encoder on the next observation (the critic target and L_tran's target), and
+        // the online encoder's values on the next observation (the policy's next action
+        // and the curiosity, whose features all come from this one pass).
+        let online = self.encode(batch.obs.clone(), Encoder::Online);
+        let next_target = detach_output(self.encode(batch.next_obs.clone(), Encoder::Target));
+        let wants_frames = matches!(
+            self.curiosity.kind(),
+            CuriosityKind::Simoun | CuriosityKind::SimounPredictorR1
         );
-        let next_online = self.encode(
-            batch.next_obs.clone(),
+        let (next_online, next_frames) = self.encode_with_frames(
             batch.next_obs.clone(),
             Encoder::OnlineUntracked,
+            wants_frames,
         );
-        let next_target = detach_output(next_target);
+        let next_online = detach_output(next_online);
 
         // Intrinsic reward, added to the environment reward for the critic target.
         let mut reward = batch.reward.clone();
         let curiosity = self.curiosity.errors(&CuriosityInputs {
             state: online.state.clone(),
-            next_state: next_target.state.clone(),
-            appearance: online.appearance.clone(),
-            next_appearance: next_target.appearance.clone(),
-            next_motion: next_target.motion.clone(),
+            next_state: next_online.state.clone(),
+            next_motion: next_online.motion.clone(),
+            next_frames: next_frames.unwrap_or_default(),
             action: batch.action.clone(),
             frame_change: (self.config.curiosity == CuriosityKind::Ficm && self.encoders.is_some())
                 .then(|| frame_change(&batch.obs, &batch.next_obs)),
         });
-        let curiosity_loss = curiosity.map(|(errors, loss)| {
+        let curiosity_loss = curiosity.and_then(|errors| {
             let raw: Vec<f32> = errors
+                .raw
                 .detach()
                 .into_data()
                 .try_to_vec::<f32>()
                 .expect("f32 errors");
-            let bonus = self.intrinsic.bonus(&raw, env_step);
+            let extrinsic: Vec<f32> = batch
+                .reward
+                .clone()
+                .into_data()
+                .try_to_vec::<f32>()
+                .expect("f32 rewards");
+            let bonus = self.intrinsic.bonus(&raw, &extrinsic, env_step);
             stats.intrinsic_reward = Some(bonus.iter().sum::<f32>() / bonus.len() as f32);
             let b = bonus.len();
             reward =
                 reward.clone() + Tensor::from_data(TensorData::new(bonus, [b, 1]), &self.device);
-            loss
+            errors.loss
         });
 
         // L_Q: clipped double Q against the momentum critic.
         let alpha = self.temperature.alpha().detach();
-        let next_pi = self.actor.sample(next_online.state.detach());
+        let next_pi = self.actor.sample(next_online.state.clone());
         let (tq1, tq2) = self
             .target_critic
             .forward(next_target.state.clone(), next_pi.action);
@@ -411,17 +470,16 @@ impl Agent {
 
         // L_tran (motion), L_con (appearance), L_re (state).
         if let Some(t) = &self.transition {
-            let l = t.loss(
-                online.motion.clone(),
-                batch.action.clone(),
-                next_target.motion.clone(),
-            );
+            let target = match self.config.transition_target {
+                TransitionTarget::Momentum => next_target.motion.clone(),
+                TransitionTarget::Online => next_online.motion.clone(),
+            };
+            let l = t.loss(online.motion.clone(), batch.action.clone(), target);
             stats.transition_loss = Some(scalar(l.clone()));
             total = total + l;
         }
         if let Some(c) = &self.contrastive {
-            let keys = self.key_features(batch);
-            let l = c.loss(online.appearance.clone(), keys);
+            let l = c.loss(self.query_features(batch), self.key_features(batch));
             stats.contrastive_loss = Some(scalar(l.clone()));
             total = total + l;
         }
@@ -506,9 +564,7 @@ impl Agent {
     /// An action for one observation (`[1, k, 3, H, W]` or `[1, 1, 1, 1, S]`): a sample
     /// from the policy, or its mean when `deterministic` (evaluation).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
-        let state = self
-            .encode(obs.clone(), obs, Encoder::OnlineUntracked)
-            .state;
+        let state = self.encode(obs, Encoder::OnlineUntracked).state;
         let pi = self.actor.sample(state);
         let a = if deterministic {
             pi.mean_action

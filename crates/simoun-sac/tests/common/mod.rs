@@ -18,3 +18,12 @@ pub fn params<M: Module>(m: &M) -> Vec<f32> {
     m.visit(&mut g);
     g.0
 }
+
+static DEVICE_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Holds burn's process-wide device RNG for one test: the tests of a binary run on
+/// parallel threads, and a test that compares two runs of one seed must not have another
+/// test's draws interleaved with its own.
+pub fn rng_turn() -> std::sync::MutexGuard<'static, ()> {
+    DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner())
+}

@@ -14,7 +14,7 @@ use rand::rngs::StdRng;
 use simoun_nn::conv::{
     ConvImplementation, direct_kernels_available, set_conv_implementation, set_direct_kernels,
 };
-use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig};
+use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig, InteractionKind};
 use simoun_replay::{ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, AgentConfig};
 use std::path::PathBuf;
@@ -50,6 +50,8 @@ pub struct UpdateBenchArgs {
     pub reference_device: String,
     /// Do not run the PyTorch reference.
     pub skip_reference: bool,
+    /// The interactive module both sides run (`structural`, the paper's, or `gated-r1`).
+    pub interaction: InteractionKind,
     /// The venv's Python, for the PyTorch reference.
     pub python: PathBuf,
     /// The repository root (where `bench/python` lives).
@@ -173,7 +175,13 @@ fn time_encoder_step(device: &Device, batch: usize, size: usize, repeats: usize)
     median(times)
 }
 
-fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) -> Result<f64> {
+fn time_full_update(
+    device: &Device,
+    batch: usize,
+    size: usize,
+    repeats: usize,
+    interaction: InteractionKind,
+) -> Result<f64> {
     let frame_len = 3 * size * size;
     let mut buffer = ReplayBuffer::<u8>::new(ReplayConfig {
         capacity: 2_000,
@@ -193,6 +201,9 @@ fn time_full_update(device: &Device, batch: usize, size: usize, repeats: usize) 
     // Eq. 2 step (the PyTorch reference does the same).
     config.actor_update_every = 1;
     config.target_update_every = 1;
+    if let Some(e) = &mut config.encoder {
+        e.interaction = interaction;
+    }
     let mut agent = Agent::new(config, 0, 1, device, 0)?;
     let mut times = Vec::new();
     for i in 0..WARM_UP + repeats {
@@ -224,6 +235,7 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
         .args(["--repeats", &args.repeats.to_string()])
         .args(["--encoder-batch", &args.encoder_batch.to_string()])
         .args(["--device", &args.reference_device])
+        .args(["--interaction", interaction_name(args.interaction)])
         .arg("--batches")
         .args(&batches)
         .output()
@@ -240,6 +252,16 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or_default();
     serde_json::from_str(line).map_err(|e| format!("unreadable reference output `{line}`: {e}"))
+}
+
+/// The module's name as the config and the reference spell it.
+fn interaction_name(kind: InteractionKind) -> &'static str {
+    match kind {
+        InteractionKind::Structural => "structural",
+        InteractionKind::GatedR1 => "gated-r1",
+        InteractionKind::CrossAttention => "cross-attention",
+        InteractionKind::None => "none",
+    }
 }
 
 /// One row of the table: a part and the variant that runs it.
@@ -286,7 +308,7 @@ fn measure_round(args: &UpdateBenchArgs, rows: &[Row]) -> Result<Round> {
                 .trim_start_matches("update_b")
                 .parse()
                 .context("batch")?;
-            time_full_update(&device, batch, args.size, args.repeats)?
+            time_full_update(&device, batch, args.size, args.repeats, args.interaction)?
         });
     }
     set_conv_implementation(ConvImplementation::Auto);
@@ -351,7 +373,8 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let rounds = args.rounds.max(1);
     println!(
-        "bench update: {s}x{s} frames, k = 3, Simoun with every loss | {cores} cores | median of {} after {WARM_UP} warm-ups{}",
+        "bench update: {s}x{s} frames, k = 3, Simoun with every loss, interaction {} | {cores} cores | median of {} after {WARM_UP} warm-ups{}",
+        interaction_name(args.interaction),
         args.repeats,
         if rounds > 1 {
             format!(", {rounds} rounds: median over rounds (ratio range)")

@@ -1,6 +1,7 @@
 //! `simoun`: the command line behind `cargo xtask train|eval|bench`.
 
 use anyhow::{Context, Result, bail};
+use simoun_nn::InteractionKind;
 use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
 };
@@ -25,7 +26,7 @@ commands:
       replay bytes per transition, batch sampling time, and one update for scale
   bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--rounds N]
       [--slow-references true] [--only-default true] [--backend NAME] [--reference-device cpu|cuda]
-      [--skip-reference true]
+      [--skip-reference true] [--interaction structural|gated-r1]
       one encoder step and one full Simoun update per CPU backend, next to PyTorch";
 
 fn main() -> Result<()> {
@@ -152,6 +153,7 @@ fn bench(args: &[String]) -> Result<()> {
                 "backend",
                 "reference-device",
                 "skip-reference",
+                "interaction",
             ])?;
             let root = repo_root()?;
             let batches = match opts.get("batch") {
@@ -186,6 +188,14 @@ fn bench(args: &[String]) -> Result<()> {
                 },
                 reference_device: opts.get("reference-device").unwrap_or("cpu").to_string(),
                 skip_reference: opts.get("skip-reference") == Some("true"),
+                interaction: match opts.get("interaction").unwrap_or("structural") {
+                    "structural" => InteractionKind::Structural,
+                    "gated-r1" => InteractionKind::GatedR1,
+                    other => bail!(
+                        "--interaction: `{other}` is not a module the reference has \
+                         (structural, gated-r1)"
+                    ),
+                },
                 python: root.join(".venv/bin/python"),
                 root,
             })
