@@ -62,7 +62,7 @@ fn state_sac_finds_the_best_action_of_a_bandit() {
         let obs: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
         let action: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
         let reward: Vec<f32> = action.iter().map(|a| 1.0 - (a - 0.5).abs() * 2.0).collect();
-        let batch = agent.state_batch(&obs, &obs, &action, &reward, &vec![0.0; b]);
+        let batch = agent.state_batch(&common::states(&obs, &obs, &action, &reward, &vec![0.0; b]));
         let stats = agent.update(&batch, step);
         assert!(stats.critic_loss.is_finite());
     }
@@ -88,7 +88,10 @@ fn simoun_update_runs_and_trains_beta_alpha_and_every_loss() {
         let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
         let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
         let action: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let batch = agent.pixel_batch(&obs, &next, &action, &[1.0; 4], &[1.0; 4], shape);
+        let batch = agent.pixel_batch(
+            &common::pixels(&obs, &next, &action, &[1.0; 4], &[1.0; 4], shape),
+            [shape[3], shape[4]],
+        );
         let stats = agent.update(&batch, step);
         assert!(stats.critic_loss.is_finite());
         assert!(
@@ -163,7 +166,10 @@ fn every_curiosity_kind_adds_a_bonus_and_none_adds_nothing() {
         let mut agent = Agent::new(config, 0, 1, &device, 0).unwrap();
         let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
         let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
-        let batch = agent.pixel_batch(&obs, &next, &[0.1, -0.2], &[1.0; 2], &[1.0; 2], shape);
+        let batch = agent.pixel_batch(
+            &common::pixels(&obs, &next, &[0.1, -0.2], &[1.0; 2], &[1.0; 2], shape),
+            [shape[3], shape[4]],
+        );
         let stats = agent.update(&batch, 0);
         assert_eq!(
             stats.intrinsic_reward.is_some(),

@@ -7,6 +7,8 @@
 
 #![allow(deprecated)]
 
+mod common;
+
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use simoun_nn::conv::{ConvImplementation, set_conv_implementation};
@@ -31,7 +33,10 @@ fn run(device: Device, conv: ConvImplementation) -> (Vec<UpdateStats>, Vec<f32>)
         let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
         let action: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
         let reward: Vec<f32> = (0..b).map(|_| rng.random()).collect();
-        let batch = agent.pixel_batch(&obs, &next, &action, &reward, &[1.0; 4], shape);
+        let batch = agent.pixel_batch(
+            &common::pixels(&obs, &next, &action, &reward, &[1.0; 4], shape),
+            [shape[3], shape[4]],
+        );
         stats.push(agent.update(&batch, step));
     }
     let frame: Vec<u8> = (0..k * 3 * SIZE * SIZE).map(|i| (i % 251) as u8).collect();

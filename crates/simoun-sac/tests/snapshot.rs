@@ -1,6 +1,8 @@
 //! Resuming from a snapshot. Alone in its test binary: the device's random generator is
 //! process-wide, and this test needs the same noise for two agents.
 
+mod common;
+
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use simoun_sac::{Agent, AgentConfig};
@@ -22,7 +24,10 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     };
     for step in 0..3 {
         let (obs, action) = batch();
-        let b = a.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
+        let b = a.pixel_batch(
+            &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
+            [shape[3], shape[4]],
+        );
         a.update(&b, step);
     }
     let snap = a.snapshot().unwrap();
@@ -38,8 +43,14 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     // One more update of each on the same batch and noise: equal only if the optimizer
     // moments were restored and matched to the parameters.
     let (obs, action) = batch();
-    let ba = a.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
-    let bb = b.pixel_batch(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape);
+    let ba = a.pixel_batch(
+        &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
+        [shape[3], shape[4]],
+    );
+    let bb = b.pixel_batch(
+        &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
+        [shape[3], shape[4]],
+    );
     device.seed(7);
     let sa = a.update(&ba, 3);
     device.seed(7);

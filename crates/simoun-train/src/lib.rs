@@ -5,6 +5,7 @@ pub mod allocator;
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod episode_means;
 pub mod logs;
 pub mod rng;
 pub mod trainer;

@@ -2,6 +2,7 @@
 
 use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{ObservationMode, TrainConfig};
+use crate::episode_means::EpisodeMeans;
 use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, cell};
 use crate::rng::TrainRng;
 use anyhow::{Context, Result, bail};
@@ -12,7 +13,7 @@ use simoun_envs::gym::DrivingEnv;
 use simoun_envs::wrappers::{ActionRepeat, FrameStack, Weather};
 use simoun_envs::{Env, Observation};
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
-use simoun_sac::{Agent, BatchTensors, UpdateStats};
+use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -91,15 +92,7 @@ pub fn pixel_tensors(
     height: usize,
     width: usize,
 ) -> BatchTensors {
-    let shape = [batch.size, batch.stack, 3, height, width];
-    agent.pixel_batch(
-        &batch.obs,
-        &batch.next_obs,
-        &batch.action,
-        &batch.reward,
-        &batch.not_done,
-        shape,
-    )
+    agent.pixel_batch(batch, [height, width])
 }
 
 /// The state size and action size of an environment.
@@ -330,13 +323,7 @@ impl Trainer {
             }
             Replay::State(r) => {
                 let batch = r.sample(b, &mut self.rng)?;
-                self.agent.state_batch(
-                    &batch.obs,
-                    &batch.next_obs,
-                    &batch.action,
-                    &batch.reward,
-                    &batch.not_done,
-                )
+                self.agent.state_batch(&batch)
             }
         })
     }
@@ -363,7 +350,6 @@ impl Trainer {
         let start_step = self.env_step;
         let mut last_report = Instant::now();
         let mut updates_since = 0u64;
-        let mut last_stats = UpdateStats::default();
         while self.env_step < end {
             if self.env_step >= self.next_eval {
                 self.evaluate_and_log()?;
@@ -376,6 +362,7 @@ impl Trainer {
             let (mut ret, mut len) = (0.0f64, 0u64);
             let episode_started = Instant::now();
             let updates_at_start = self.agent.updates();
+            let mut means = EpisodeMeans::default();
             loop {
                 let action: Vec<f32> = if self.env_step < self.config.init_env_steps {
                     (0..dim)
@@ -396,7 +383,7 @@ impl Trainer {
                 len += 1;
                 if self.env_step >= self.config.init_env_steps {
                     let batch = self.sample()?;
-                    last_stats = self.agent.update(&batch, self.env_step);
+                    means.add(&self.agent.update(&batch, self.env_step));
                     updates_since += 1;
                 }
                 obs = step.observation;
@@ -423,24 +410,19 @@ impl Trainer {
                 }
             }
             let updates = self.agent.updates() - updates_at_start;
-            self.train_log.row(&[
+            let mut row = vec![
                 self.env_step.to_string(),
                 self.episode.to_string(),
                 format!("{ret:.4}"),
                 len.to_string(),
-                cell(Some(last_stats.critic_loss).filter(|_| updates > 0)),
-                cell(last_stats.actor_loss),
-                cell(last_stats.transition_loss),
-                cell(last_stats.contrastive_loss),
-                cell(last_stats.reward_loss),
-                cell(Some(last_stats.alpha).filter(|_| updates > 0)),
-                cell(last_stats.beta),
-                cell(last_stats.intrinsic_reward),
-                format!(
-                    "{:.3}",
-                    updates as f64 / episode_started.elapsed().as_secs_f64()
-                ),
-            ])?;
+            ];
+            // The episode's means over its updates (empty before learning starts).
+            row.extend(means.means().map(cell));
+            row.push(format!(
+                "{:.3}",
+                updates as f64 / episode_started.elapsed().as_secs_f64()
+            ));
+            self.train_log.row(&row)?;
             eprintln!(
                 "  episode {} | env step {} | return {ret:.1}",
                 self.episode, self.env_step

@@ -1,7 +1,7 @@
 //! Everything needed to resume an agent: weights of every module (online and target),
-//! optimizer states, the intrinsic-reward normaliser and the update counter.
+//! optimizer states, the intrinsic-reward statistics and the update counter.
 
-use super::Agent;
+use super::{Agent, Auxiliary};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
@@ -87,6 +87,32 @@ fn load_optimizer(
         })
 }
 
+/// The auxiliary models: one entry, or (snapshots made before they shared one module) one
+/// entry per model.
+fn load_auxiliary(list: &[(String, Vec<u8>)], aux: Auxiliary) -> Result<Auxiliary, SnapshotError> {
+    if find(list, "auxiliary").is_ok() {
+        return load_module(list, "auxiliary", aux);
+    }
+    let Auxiliary {
+        transition,
+        reward,
+        contrastive,
+        curiosity,
+    } = aux;
+    Ok(Auxiliary {
+        transition: transition
+            .map(|t| load_module(list, "transition", t))
+            .transpose()?,
+        reward: reward
+            .map(|r| load_module(list, "reward_model", r))
+            .transpose()?,
+        contrastive: contrastive
+            .map(|c| load_module(list, "contrastive", c))
+            .transpose()?,
+        curiosity: load_module(list, "curiosity", curiosity)?,
+    })
+}
+
 impl Agent {
     /// The agent's full state.
     pub fn snapshot(&self) -> Result<AgentSnapshot, SnapshotError> {
@@ -95,23 +121,15 @@ impl Agent {
             module_bytes("target_critic", &self.target_critic)?,
             module_bytes("actor", &self.actor)?,
             module_bytes("temperature", &self.temperature)?,
-            module_bytes("curiosity", &self.curiosity)?,
+            module_bytes("auxiliary", &self.auxiliary)?,
         ];
         if let Some(e) = &self.encoders {
             modules.push(module_bytes("encoder", &e.online)?);
             modules.push(module_bytes("target_encoder", &e.target)?);
         }
-        if let Some(m) = &self.transition {
-            modules.push(module_bytes("transition", m)?);
-        }
-        if let Some(m) = &self.reward_model {
-            modules.push(module_bytes("reward_model", m)?);
-        }
-        if let Some(m) = &self.contrastive {
-            modules.push(module_bytes("contrastive", m)?);
-        }
         let optimizers = vec![
             optimizer_bytes("critic", &self.critic_optim)?,
+            optimizer_bytes("encoder", &self.encoder_optim)?,
             optimizer_bytes("actor", &self.actor_optim)?,
             optimizer_bytes("alpha", &self.alpha_optim)?,
             optimizer_bytes("aux", &self.aux_optim)?,
@@ -132,21 +150,20 @@ impl Agent {
         self.target_critic = load_module(m, "target_critic", self.target_critic.clone())?.no_grad();
         self.actor = load_module(m, "actor", self.actor.clone())?;
         self.temperature = load_module(m, "temperature", self.temperature.clone())?;
-        self.curiosity = load_module(m, "curiosity", self.curiosity.clone())?;
+        self.auxiliary = load_auxiliary(m, self.auxiliary.clone())?;
         if let Some(e) = self.encoders.as_mut() {
             e.online = load_module(m, "encoder", e.online.clone())?;
             e.target = load_module(m, "target_encoder", e.target.clone())?.no_grad();
         }
-        if let Some(t) = self.transition.as_mut() {
-            *t = load_module(m, "transition", t.clone())?;
-        }
-        if let Some(r) = self.reward_model.as_mut() {
-            *r = load_module(m, "reward_model", r.clone())?;
-        }
-        if let Some(c) = self.contrastive.as_mut() {
-            *c = load_module(m, "contrastive", c.clone())?;
-        }
         self.critic_optim = load_optimizer(o, "critic", self.critic_optim.clone())?;
+        // Snapshots made before the encoder had its own optimizer kept the encoder's
+        // moments in the critic's record (by parameter id): that record serves both.
+        let encoder_record = if find(o, "encoder").is_ok() {
+            "encoder"
+        } else {
+            "critic"
+        };
+        self.encoder_optim = load_optimizer(o, encoder_record, self.encoder_optim.clone())?;
         self.actor_optim = load_optimizer(o, "actor", self.actor_optim.clone())?;
         self.alpha_optim = load_optimizer(o, "alpha", self.alpha_optim.clone())?;
         self.aux_optim = load_optimizer(o, "aux", self.aux_optim.clone())?;

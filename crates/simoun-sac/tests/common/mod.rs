@@ -27,3 +27,45 @@ static DEVICE_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
 pub fn rng_turn() -> std::sync::MutexGuard<'static, ()> {
     DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// A replay batch of pixel stacks `shape = [B, k, 3, H, W]` from host values.
+pub fn pixels(
+    obs: &[u8],
+    next_obs: &[u8],
+    action: &[f32],
+    reward: &[f32],
+    not_done: &[f32],
+    shape: [usize; 5],
+) -> simoun_replay::Batch<u8> {
+    let [size, stack, c, h, w] = shape;
+    simoun_replay::Batch {
+        size,
+        stack,
+        frame_len: c * h * w,
+        obs: obs.to_vec(),
+        action: action.to_vec(),
+        reward: reward.to_vec(),
+        next_obs: next_obs.to_vec(),
+        not_done: not_done.to_vec(),
+    }
+}
+
+/// A replay batch of state vectors (`obs.len() / reward.len()` values each).
+pub fn states(
+    obs: &[f32],
+    next_obs: &[f32],
+    action: &[f32],
+    reward: &[f32],
+    not_done: &[f32],
+) -> simoun_replay::Batch<f32> {
+    simoun_replay::Batch {
+        size: reward.len(),
+        stack: 1,
+        frame_len: obs.len() / reward.len(),
+        obs: obs.to_vec(),
+        action: action.to_vec(),
+        reward: reward.to_vec(),
+        next_obs: next_obs.to_vec(),
+        not_done: not_done.to_vec(),
+    }
+}

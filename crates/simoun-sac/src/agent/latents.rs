@@ -1,0 +1,139 @@
+//! The encoder passes of one update, all on clean frames except L_con's views.
+
+use super::{Agent, BatchTensors};
+use burn::module::Module;
+use burn::tensor::Tensor;
+use simoun_losses::CuriosityKind;
+use simoun_nn::{DualPathEncoder, EncoderOutput};
+
+/// The online encoder and its momentum copy.
+pub(super) struct Encoders {
+    pub(super) online: DualPathEncoder,
+    pub(super) target: DualPathEncoder,
+}
+
+/// Which encoder a pass runs, and whether gradients flow back through it.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Encoder {
+    /// The online encoder, recorded for backward.
+    Online,
+    /// The online encoder's values without a graph (the policy's next action).
+    OnlineUntracked,
+    /// The momentum encoder (never trained by gradients).
+    Target,
+}
+
+/// What the losses of one update read.
+pub(super) struct Latents {
+    /// The online encoder on `obs`, recorded for backward.
+    pub(super) online: EncoderOutput,
+    /// The momentum encoder on `next_obs`, detached: the critic target's state and
+    /// L_tran's momentum target.
+    pub(super) next_target: EncoderOutput,
+    /// The online encoder's values on `next_obs`: the policy's next action, and every
+    /// feature of the curiosity.
+    pub(super) next_online: EncoderOutput,
+    /// The per-frame appearance features of `next_obs` (when the curiosity reads them).
+    pub(super) next_frames: Vec<Tensor<2>>,
+}
+
+impl Agent {
+    /// Latents of the clean frames: online (tracked) for the losses, the momentum encoder
+    /// on the next observation, and the online encoder's values on the next observation
+    /// (one pass gives the next action and the curiosity's features).
+    pub(super) fn latents(&self, batch: &BatchTensors) -> Latents {
+        let online = self.encode(batch.obs.clone(), Encoder::Online);
+        let next_target = detach_output(self.encode(batch.next_obs.clone(), Encoder::Target));
+        let wants_frames = matches!(
+            self.auxiliary.curiosity.kind(),
+            CuriosityKind::Simoun | CuriosityKind::SimounPredictorR1
+        );
+        let (next_online, next_frames) = self.encode_with_frames(
+            batch.next_obs.clone(),
+            Encoder::OnlineUntracked,
+            wants_frames,
+        );
+        Latents {
+            online,
+            next_target,
+            next_online: detach_output(next_online),
+            next_frames: next_frames.unwrap_or_default(),
+        }
+    }
+
+    /// The state and features of clean observations, from the encoder `which`.
+    pub(super) fn encode(&self, obs: Tensor<5>, which: Encoder) -> EncoderOutput {
+        self.encode_with_frames(obs, which, false).0
+    }
+
+    /// [`Self::encode`], with the per-frame appearance features of the stack when
+    /// `with_frames` (Eq. 13 reads them).
+    fn encode_with_frames(
+        &self,
+        obs: Tensor<5>,
+        which: Encoder,
+        with_frames: bool,
+    ) -> (EncoderOutput, Option<Vec<Tensor<2>>>) {
+        let Some(e) = &self.encoders else {
+            let [b, _, _, _, s] = obs.dims();
+            let state = obs.reshape([b, s]);
+            let out = EncoderOutput {
+                state: state.clone(),
+                motion: state.clone(),
+                appearance: state,
+            };
+            return (out, None);
+        };
+        let untracked;
+        let encoder = match which {
+            Encoder::Online => &e.online,
+            // Not recorded for backward: the graph would hold every activation.
+            Encoder::OnlineUntracked => {
+                untracked = e.online.clone().no_grad();
+                &untracked
+            }
+            Encoder::Target => &e.target,
+        };
+        if with_frames {
+            let (out, frames) = encoder.forward_with_frame_features(obs);
+            (out, Some(frames))
+        } else {
+            (encoder.forward(obs), None)
+        }
+    }
+
+    /// L_con's queries: the online encoder's appearance feature of the query view.
+    pub(super) fn query_features(&self, batch: &BatchTensors) -> Tensor<2> {
+        match &self.encoders {
+            Some(e) => e
+                .online
+                .appearance(batch.obs.clone(), batch.obs_query.clone()),
+            None => {
+                self.encode(batch.obs_query.clone(), Encoder::Online)
+                    .appearance
+            }
+        }
+    }
+
+    /// L_con's keys: the momentum encoder's appearance feature of the key view (only the
+    /// part of the encoder it depends on; the state itself for state observations).
+    pub(super) fn key_features(&self, batch: &BatchTensors) -> Tensor<2> {
+        match &self.encoders {
+            Some(e) => e
+                .target
+                .appearance(batch.obs.clone(), batch.obs_key.clone()),
+            None => {
+                self.encode(batch.obs_key.clone(), Encoder::Target)
+                    .appearance
+            }
+        }
+    }
+}
+
+fn detach_output(o: EncoderOutput) -> EncoderOutput {
+    EncoderOutput {
+        state: o.state.detach(),
+        motion: o.motion.detach(),
+        appearance: o.appearance.detach(),
+    }
+}

@@ -1,0 +1,136 @@
+//! The terms of Eq. 14 that train the encoder, and the reward they bootstrap on.
+
+use super::Agent;
+use super::batch::BatchTensors;
+use super::latents::Latents;
+use burn::tensor::module::adaptive_avg_pool2d;
+use burn::tensor::{Tensor, TensorData};
+use simoun_losses::curiosity::CuriosityInputs;
+use simoun_losses::{CuriosityKind, FICM_SIDE, TransitionTarget, mse};
+
+/// `L_Q` and the auxiliary losses of one update: the part of Eq. 14 that one backward pass
+/// trains (critic, encoder, auxiliary models); `L_pi` is stepped apart on the detached
+/// state.
+pub(super) struct CriticSideLosses {
+    /// `L_Q`, Eq. 9-10.
+    pub(super) q: Tensor<1>,
+    /// `L_tran`, Eq. 2.
+    pub(super) tran: Option<Tensor<1>>,
+    /// `L_con`, Eq. 3.
+    pub(super) con: Option<Tensor<1>>,
+    /// `L_re`, Eq. 7.
+    pub(super) re: Option<Tensor<1>>,
+    /// The curiosity models' own loss (ICM, FICM, the predictor; none for Eq. 13).
+    pub(super) curiosity: Option<Tensor<1>>,
+}
+
+impl CriticSideLosses {
+    /// Eq. 14 without `L_pi`: `L_Q + L_tran + L_con + L_re` (+ the curiosity models' loss).
+    pub(super) fn total(&self) -> Tensor<1> {
+        let term = |l: &Option<Tensor<1>>| l.clone().unwrap_or_else(|| self.q.zeros_like());
+        self.q.clone() + term(&self.tran) + term(&self.con) + term(&self.re) + term(&self.curiosity)
+    }
+}
+
+/// The rewards the critic bootstraps on, `r = r^e + r^i` (Eq. 12).
+pub(super) struct Rewards {
+    /// `[B, 1]`.
+    pub(super) total: Tensor<2>,
+    /// The mean bonus `r^i`, when there is a curiosity.
+    pub(super) intrinsic_mean: Option<f32>,
+    /// The curiosity models' own loss.
+    pub(super) curiosity_loss: Option<Tensor<1>>,
+}
+
+impl Agent {
+    /// `r^e + r^i`: the intrinsic reward of Eq. 13 (or the configured alternative) on the
+    /// clean next stack, scaled with the running maxima, added to the environment reward.
+    pub(super) fn rewards(&mut self, batch: &BatchTensors, l: &Latents, env_step: u64) -> Rewards {
+        let pixels = self.encoders.is_some();
+        let errors = self.auxiliary.curiosity.errors(&CuriosityInputs {
+            state: l.online.state.clone(),
+            next_state: l.next_online.state.clone(),
+            next_motion: l.next_online.motion.clone(),
+            next_frames: l.next_frames.clone(),
+            action: batch.action.clone(),
+            frame_change: (self.config.curiosity == CuriosityKind::Ficm && pixels)
+                .then(|| frame_change(&batch.obs, &batch.next_obs)),
+        });
+        let Some(errors) = errors else {
+            return Rewards {
+                total: batch.reward.clone(),
+                intrinsic_mean: None,
+                curiosity_loss: None,
+            };
+        };
+        let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32 values");
+        let [b] = errors.raw.dims();
+        let raw = host(errors.raw.clone().detach().reshape([b, 1]));
+        let bonus = self
+            .intrinsic
+            .bonus(&raw, &host(batch.reward.clone()), env_step);
+        let mean = bonus.iter().sum::<f32>() / bonus.len() as f32;
+        let bonus = Tensor::from_data(TensorData::new(bonus, [b, 1]), &self.device);
+        Rewards {
+            total: batch.reward.clone() + bonus,
+            intrinsic_mean: Some(mean),
+            curiosity_loss: errors.loss,
+        }
+    }
+
+    /// `L_Q` against the momentum critic on `rewards`, and the auxiliary losses.
+    pub(super) fn critic_side_losses(
+        &self,
+        batch: &BatchTensors,
+        l: &Latents,
+        rewards: Rewards,
+    ) -> CriticSideLosses {
+        // L_Q: clipped double Q against the momentum critic.
+        let alpha = self.temperature.alpha().detach().reshape([1, 1]);
+        let next_pi = self.actor.sample(l.next_online.state.clone());
+        let (tq1, tq2) = self
+            .target_critic
+            .forward(l.next_target.state.clone(), next_pi.action);
+        let soft_value = tq1.min_pair(tq2) - next_pi.log_prob * alpha;
+        let target_q = (rewards.total
+            + batch.not_done.clone() * soft_value.mul_scalar(self.config.discount))
+        .detach();
+        let (q1, q2) = self
+            .critic
+            .forward(l.online.state.clone(), batch.action.clone());
+        let aux = &self.auxiliary;
+        CriticSideLosses {
+            q: mse(q1, target_q.clone()) + mse(q2, target_q),
+            // L_tran (motion), L_con (appearance), L_re (state).
+            tran: aux.transition.as_ref().map(|t| {
+                let target = match self.config.transition_target {
+                    TransitionTarget::Momentum => l.next_target.motion.clone(),
+                    TransitionTarget::Online => l.next_online.motion.clone(),
+                };
+                t.loss(l.online.motion.clone(), batch.action.clone(), target)
+            }),
+            con: aux
+                .contrastive
+                .as_ref()
+                .map(|c| c.loss(self.query_features(batch), self.key_features(batch))),
+            re: aux.reward.as_ref().map(|r| {
+                r.loss(
+                    l.online.state.clone(),
+                    batch.action.clone(),
+                    batch.reward.clone(),
+                )
+            }),
+            curiosity: rewards.curiosity_loss,
+        }
+    }
+}
+
+/// FICM's target: the newest frame's change `o_{t+1} - o_t`, grey, average-pooled to
+/// `FICM_SIDE x FICM_SIDE`, flattened to `[B, FICM_SIDE^2]`.
+fn frame_change(obs: &Tensor<5>, next_obs: &Tensor<5>) -> Tensor<2> {
+    let [b, k, c, h, w] = obs.dims();
+    let last = |x: &Tensor<5>| x.clone().narrow(1, k - 1, 1).reshape([b, c, h, w]);
+    let change = (last(next_obs) - last(obs)).mean_dim(1);
+    let pooled = adaptive_avg_pool2d(change, [FICM_SIDE, FICM_SIDE]);
+    pooled.reshape([b, FICM_SIDE * FICM_SIDE]).detach()
+}

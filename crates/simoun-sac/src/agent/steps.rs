@@ -1,0 +1,58 @@
+//! The optimizer steps of one update and the momentum targets.
+
+use super::Agent;
+use super::losses::CriticSideLosses;
+use crate::soft_update::soft_update;
+use burn::optim::GradientsParams;
+use burn::tensor::{Gradients, Tensor};
+
+impl Agent {
+    /// One backward pass of `L_Q + L_tran + L_con + L_re`, then a step of the critic, the
+    /// encoder and the auxiliary models, each with its own optimizer.
+    pub(super) fn step_critic_side(&mut self, losses: &CriticSideLosses) {
+        let mut grads: Gradients = losses.total().backward();
+        let (lr, aux_lr) = (self.config.critic_lr, self.config.aux_lr);
+        let g = GradientsParams::from_module(&mut grads, &self.critic);
+        self.critic = self.critic_optim.step(lr, self.critic.clone(), g);
+        if let Some(e) = &mut self.encoders {
+            let g = GradientsParams::from_module(&mut grads, &e.online);
+            e.online = self.encoder_optim.step(lr, e.online.clone(), g);
+        }
+        let g = GradientsParams::from_module(&mut grads, &self.auxiliary);
+        self.auxiliary = self.aux_optim.step(aux_lr, self.auxiliary.clone(), g);
+    }
+
+    /// `L_pi` (Eq. 11) and the temperature loss on the state detached from the encoder:
+    /// a step of the actor and of alpha. Returns `L_pi`.
+    pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Tensor<1> {
+        let alpha = self.temperature.alpha().detach().reshape([1, 1]);
+        let pi = self.actor.sample(state.clone());
+        let (q1, q2) = self.critic.forward(state, pi.action);
+        let actor_loss = (pi.log_prob.clone() * alpha - q1.min_pair(q2)).mean();
+        let alpha_loss = self
+            .temperature
+            .loss(pi.log_prob, -(self.action_dim as f64));
+        let mut grads = (actor_loss.clone() + alpha_loss).backward();
+        let g = GradientsParams::from_module(&mut grads, &self.actor);
+        self.actor = self
+            .actor_optim
+            .step(self.config.actor_lr, self.actor.clone(), g);
+        let g = GradientsParams::from_module(&mut grads, &self.temperature);
+        self.temperature = self
+            .alpha_optim
+            .step(self.config.alpha_lr, self.temperature.clone(), g);
+        actor_loss
+    }
+
+    /// The momentum critic and encoder move towards the online ones (Eq. 10's `Q-bar`).
+    pub(super) fn update_targets(&mut self) {
+        self.target_critic = soft_update(
+            &self.critic,
+            self.target_critic.clone(),
+            self.config.critic_tau,
+        );
+        if let Some(e) = &mut self.encoders {
+            e.target = soft_update(&e.online, e.target.clone(), self.config.encoder_tau);
+        }
+    }
+}
