@@ -5,65 +5,79 @@
 
 mod setup;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
+use clap::{Parser, Subcommand};
 use std::process::Command;
 
-const USAGE: &str = "usage: cargo xtask <command> [args]
+/// The project's orchestrator: makes the project-local dependencies ready, then runs the
+/// command (`simoun train|eval|bench` or the test suite).
+#[derive(Parser, Debug)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    command: XCommand,
+}
 
-commands:
-  setup              make the venv, the MuJoCo library and the EGL packages ready
-  test [args]        setup, then `cargo test --workspace --release [args]`
-  train [args]       setup, then train (see `cargo xtask train --help`)
-  eval RUN_DIR       setup, then evaluate a saved run
-  bench [part]       setup, then run benchmarks (see docs/performance.md)";
+#[derive(Subcommand, Debug)]
+enum XCommand {
+    /// Make the venv, the MuJoCo library and the EGL packages ready (a no-op once they
+    /// exist).
+    Setup,
+    /// Setup, then `cargo test --workspace --release [ARGS]`.
+    #[command(disable_help_flag = true)]
+    Test(PassThrough),
+    /// Setup, then train (`cargo xtask train --help` lists its options).
+    #[command(disable_help_flag = true)]
+    Train(PassThrough),
+    /// Setup, then evaluate a saved run (`cargo xtask eval --help`).
+    #[command(disable_help_flag = true)]
+    Eval(PassThrough),
+    /// Setup, then run benchmarks (`cargo xtask bench --help`; docs/performance.md).
+    #[command(disable_help_flag = true)]
+    Bench(PassThrough),
+}
+
+/// Arguments handed on unchanged (`--help` included, so the command behind answers it).
+#[derive(clap::Args, Debug)]
+struct PassThrough {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    args: Vec<String>,
+}
 
 fn main() -> Result<()> {
-    let mut args = std::env::args().skip(1);
-    let Some(command) = args.next() else {
-        eprintln!("{USAGE}");
-        bail!("no command given");
-    };
-    let rest: Vec<String> = args.collect();
+    let cli = Cli::parse();
     let layout = setup::Layout::discover()?;
-    match command.as_str() {
-        "setup" => setup::ensure(&layout),
-        "test" => {
-            setup::ensure(&layout)?;
-            setup::run(
+    setup::ensure(&layout)?;
+    let (command, rest) = match cli.command {
+        XCommand::Setup => return Ok(()),
+        XCommand::Test(p) => {
+            return setup::run(
                 Command::new(cargo())
                     .current_dir(&layout.root)
                     .args(["test", "--workspace", "--release"])
-                    .args(&rest),
-            )
+                    .args(&p.args),
+            );
         }
-        "train" | "eval" | "bench" => {
-            setup::ensure(&layout)?;
-            setup::run(
-                Command::new(cargo())
-                    .current_dir(&layout.root)
-                    .args([
-                        "run",
-                        "--quiet",
-                        "--release",
-                        "-p",
-                        "simoun-train",
-                        "--bin",
-                        "simoun",
-                        "--",
-                    ])
-                    .arg(&command)
-                    .args(&rest),
-            )
-        }
-        "-h" | "--help" | "help" => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        other => {
-            eprintln!("{USAGE}");
-            bail!("unknown command `{other}`")
-        }
-    }
+        XCommand::Train(p) => ("train", p.args),
+        XCommand::Eval(p) => ("eval", p.args),
+        XCommand::Bench(p) => ("bench", p.args),
+    };
+    setup::run(
+        Command::new(cargo())
+            .current_dir(&layout.root)
+            .args([
+                "run",
+                "--quiet",
+                "--release",
+                "-p",
+                "simoun-train",
+                "--bin",
+                "simoun",
+                "--",
+            ])
+            .arg(command)
+            .args(&rest),
+    )
 }
 
 fn cargo() -> String {

@@ -161,8 +161,14 @@ impl TrainConfig {
         }
     }
 
-    /// The defaults for `task`: [`Self::driving`] or [`Self::dmc`].
+    /// The preset of `task`: its file under `configs/tasks/` (Table A2; the same values
+    /// as [`Self::driving`] and [`Self::dmc`], which a test checks).
     pub fn for_task(task: &str) -> Result<Self, ConfigError> {
+        crate::presets::preset(task)
+    }
+
+    /// Table A2's settings for `task` as code: [`Self::driving`] or [`Self::dmc`].
+    pub fn table_a2(task: &str) -> Result<Self, ConfigError> {
         if task == DRIVING {
             Ok(Self::driving())
         } else {
@@ -206,6 +212,7 @@ impl TrainConfig {
     /// words are taken as strings.
     pub fn with_overrides(self, assignments: &[String]) -> Result<Self, ConfigError> {
         let mut value = toml::Value::try_from(&self).expect("a TrainConfig always serialises");
+        let template = key_template();
         for assignment in assignments {
             let err = |reason: String| ConfigError::Override {
                 assignment: assignment.clone(),
@@ -216,11 +223,17 @@ impl TrainConfig {
                 .ok_or_else(|| err("expected key=value".into()))?;
             let parsed = parse_literal(raw.trim());
             let mut slot = &mut value;
+            let mut known_slot = Some(&template);
             let path: Vec<&str> = key.trim().split('.').collect();
             for (i, part) in path.iter().enumerate() {
                 let table = slot
                     .as_table_mut()
                     .ok_or_else(|| err(format!("`{}` is not a table", path[..i].join("."))))?;
+                known_slot = known_slot.and_then(|t| t.get(*part));
+                // Optional keys (absent from a config until set) are known to the template.
+                if !table.contains_key(*part) && i + 1 == path.len() && known_slot.is_some() {
+                    table.insert((*part).to_string(), parsed.clone());
+                }
                 if !table.contains_key(*part) {
                     let known: Vec<&str> = table.keys().map(String::as_str).collect();
                     return Err(err(format!(
@@ -307,6 +320,18 @@ impl TrainConfig {
             reason: e.reason,
         })
     }
+}
+
+/// Every key a config can have, optional ones included (they are absent from a
+/// serialised config until set): the DMControl pixel config with every option filled.
+fn key_template() -> toml::Value {
+    let mut config = TrainConfig::dmc("cartpole-swingup").expect("a known task");
+    if let Some(e) = &mut config.agent.encoder {
+        e.interaction_key_dim = Some(32);
+        e.interaction_positions = Some(simoun_nn::InteractionPositions::Full);
+        e.interaction_scale = Some(simoun_nn::AttentionScale::None);
+    }
+    toml::Value::try_from(&config).expect("a TrainConfig always serialises")
 }
 
 fn parse_literal(raw: &str) -> toml::Value {

@@ -7,6 +7,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod episode_means;
 pub mod logs;
+pub mod presets;
 pub mod rng;
 pub mod trainer;
 

@@ -32,10 +32,80 @@ fn defaults_follow_table_a2() {
 }
 
 #[test]
+fn every_preset_file_is_table_a2_and_valid() {
+    let tasks = simoun_train::presets::preset_tasks();
+    assert_eq!(tasks.len(), 7, "six DMControl tasks and driving");
+    for task in tasks {
+        let preset = TrainConfig::for_task(task).unwrap();
+        assert_eq!(preset, TrainConfig::table_a2(task).unwrap(), "{task}");
+        preset.validate().unwrap();
+    }
+    let err = TrainConfig::for_task("cartpole-swingdown")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("cartpole-swingup"),
+        "lists the known tasks: {err}"
+    );
+}
+
+#[test]
 fn toml_round_trips() {
     let c = TrainConfig::dmc("cheetah-run").unwrap();
     let back: TrainConfig = toml::from_str(&c.to_toml()).unwrap();
     assert_eq!(back, c);
+}
+
+#[test]
+fn the_paper_modules_are_the_defaults_and_every_method_key_is_settable() {
+    let c = TrainConfig::dmc("cartpole-swingup").unwrap();
+    let e = c.agent.encoder.as_ref().unwrap();
+    assert_eq!(e.interaction, simoun_nn::InteractionKind::Structural);
+    assert_eq!(
+        e.interaction_positions, None,
+        "the kind's default: full resolution"
+    );
+    assert_eq!(c.agent.curiosity, simoun_losses::CuriosityKind::Simoun);
+    assert_eq!(
+        c.agent.curiosity_scale,
+        simoun_losses::CuriosityScale::MaxRatio
+    );
+    let c = c
+        .with_overrides(&[
+            "agent.encoder.interaction=gated-r1".into(),
+            "agent.encoder.interaction_positions={ pooled = 7 }".into(),
+            "agent.encoder.interaction_key_dim=4".into(),
+            "agent.encoder.interaction_scale=sqrt-d".into(),
+            "agent.curiosity=simoun-predictor-r1".into(),
+            "agent.curiosity_scale=rms".into(),
+            "agent.contrastive_similarity=dot".into(),
+            "agent.transition_target=online".into(),
+        ])
+        .unwrap();
+    let e = c.agent.encoder.as_ref().unwrap();
+    assert_eq!(e.interaction, simoun_nn::InteractionKind::GatedR1);
+    assert_eq!(
+        e.interaction_positions,
+        Some(simoun_nn::InteractionPositions::Pooled(7))
+    );
+    assert_eq!(e.interaction_key_dim, Some(4));
+    assert_eq!(e.interaction_scale, Some(simoun_nn::AttentionScale::SqrtD));
+    assert_eq!(
+        c.agent.contrastive_similarity,
+        simoun_losses::Similarity::Dot
+    );
+    assert_eq!(
+        c.agent.transition_target,
+        simoun_losses::TransitionTarget::Online
+    );
+    // Written and read back, the set options survive.
+    let back: TrainConfig = toml::from_str(&c.to_toml()).unwrap();
+    assert_eq!(back, c);
+    let err = c
+        .with_overrides(&["agent.encoder.interaction_positions=everywhere".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("interaction_positions"), "{err}");
 }
 
 #[test]

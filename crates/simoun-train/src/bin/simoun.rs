@@ -1,263 +1,330 @@
 //! `simoun`: the command line behind `cargo xtask train|eval|bench`.
 
 use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use simoun_nn::InteractionKind;
 use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
 };
 use simoun_train::trainer::available_backends;
-use simoun_train::{ObservationMode, TrainConfig, Trainer};
+use simoun_train::{TrainConfig, Trainer};
 use std::path::PathBuf;
 
-const USAGE: &str = "usage: simoun <command> [options]
+/// Simoun (ICCV 2023) on DMControl and driving: train, evaluate, benchmark.
+#[derive(Parser, Debug)]
+#[command(name = "simoun", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-commands:
-  train [--task NAME] [--observation pixels|state] [--seed N] [--config FILE]
-        [--run-dir DIR] [--set key=value]... [--stop-at ENV_STEP] [--backend NAME]
-      train Simoun (pixels, the default) or plain SAC (state) with the paper's settings
-      (docs/commands.md lists every config key); default task cartpole-swingup
-  train --resume RUN_DIR [--stop-at ENV_STEP]
-      continue a run from its last checkpoint
-  eval RUN_DIR [--episodes N]
-      evaluate a run's last checkpoint with the mean action
-  bench env [--task NAME] [--action-repeat N] [--steps N] [--repeats N]
-      pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality)
-  bench replay [--transitions N] [--batch N] [--repeats N] [--skip-update true]
-      replay bytes per transition, batch sampling time, and one update for scale
-  bench update [--batch 128,64] [--encoder-batch N] [--size N] [--repeats N] [--rounds N]
-      [--slow-references true] [--only-default true] [--backend NAME] [--reference-device cpu|cuda]
-      [--skip-reference true] [--interaction structural|gated-r1]
-      one encoder step and one full Simoun update per CPU backend, next to PyTorch";
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Train Simoun (pixels, the default) or plain SAC (state) with the paper's settings
+    /// (docs/commands.md lists every config key), or continue a run with --resume.
+    Train(TrainArgs),
+    /// Evaluate a run's last checkpoint with the mean action.
+    Eval(EvalArgs),
+    /// Benchmarks, each measured side by side with its reference (docs/performance.md).
+    Bench {
+        #[command(subcommand)]
+        part: BenchPart,
+    },
+    /// Configs: the Table A2 presets of configs/tasks/ and their keys.
+    Config {
+        #[command(subcommand)]
+        action: ConfigAction,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ConfigAction {
+    /// Print the resolved config of a task (its preset with --observation and --set
+    /// applied) as the TOML a run writes to its config.toml.
+    Show {
+        /// Task name.
+        #[arg(long, default_value = "cartpole-swingup")]
+        task: String,
+        /// Pixels (Simoun) or state vectors (plain SAC).
+        #[arg(long, value_enum)]
+        observation: Option<Observation>,
+        /// Override a config key, `key=value`; repeatable.
+        #[arg(long, value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+/// What the agent observes.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Observation {
+    /// Rendered frames through the dual-path encoder.
+    Pixels,
+    /// State vectors with plain SAC.
+    State,
+}
+
+#[derive(Args, Debug)]
+struct TrainArgs {
+    /// Continue the run in this directory from its last checkpoint (no other option but
+    /// --stop-at applies).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "observation", "seed", "config", "run_dir", "set", "backend"])]
+    resume: Option<PathBuf>,
+    /// Task name (cartpole-swingup, reacher-easy, cheetah-run, walker-walk, finger-spin,
+    /// ball-in-cup-catch, driving).
+    #[arg(long)]
+    task: Option<String>,
+    /// Pixels (Simoun) or state vectors (plain SAC); not with --config, whose file says.
+    #[arg(long, value_enum, conflicts_with = "config")]
+    observation: Option<Observation>,
+    /// Seed of everything random in the run.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A TOML config file (a run's config.toml, for example) instead of a task preset.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Where the run writes its logs and checkpoints [default: runs/TASK-OBS-seedN].
+    #[arg(long, value_name = "DIR")]
+    run_dir: Option<PathBuf>,
+    /// Override a config key, `key=value` with a TOML value; repeatable.
+    #[arg(long, value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Stop (with a checkpoint) at this env step; resume later with --resume.
+    #[arg(long, value_name = "ENV_STEP")]
+    stop_at: Option<u64>,
+    /// Compute backend: flex (default), ndarray, or a GPU backend this build has.
+    #[arg(long)]
+    backend: Option<String>,
+}
+
+#[derive(Args, Debug)]
+struct EvalArgs {
+    /// The run directory.
+    run_dir: PathBuf,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+}
+
+#[derive(Subcommand, Debug)]
+enum BenchPart {
+    /// Pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality).
+    Env {
+        /// Task name (or driving).
+        #[arg(long, default_value = "cartpole-swingup")]
+        task: String,
+        /// Inner steps per agent step [default: the task's].
+        #[arg(long)]
+        action_repeat: Option<usize>,
+        /// Agent steps per measurement.
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Repetitions (the median is printed).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
+    /// Replay bytes per transition, batch sampling time, and one update for scale.
+    Replay {
+        /// Transitions stored.
+        #[arg(long, default_value_t = 50_000)]
+        transitions: usize,
+        /// Batch size.
+        #[arg(long, default_value_t = 128)]
+        batch: usize,
+        /// Repetitions.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Skip the update timed for scale.
+        #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+        skip_update: bool,
+    },
+    /// One encoder step and one full Simoun update per CPU backend, next to PyTorch.
+    Update(UpdateArgs),
+}
+
+/// The interactive modules the PyTorch reference also has.
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum BenchInteraction {
+    /// The paper's module, Eq. 4-6, at full resolution.
+    Structural,
+    /// The earlier reconstruction.
+    #[value(name = "gated-r1")]
+    GatedR1,
+}
+
+#[derive(Args, Debug)]
+struct UpdateArgs {
+    /// Batch sizes of the full update, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "128,64",
+        value_name = "LIST"
+    )]
+    batch: Vec<usize>,
+    /// Batch of the plain encoder step.
+    #[arg(long, default_value_t = 128)]
+    encoder_batch: usize,
+    /// Frame height and width.
+    #[arg(long, default_value_t = 84)]
+    size: usize,
+    /// Timed repetitions after two warm-ups (the median is printed).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Whole measurements run in turn (median over rounds, each ratio's range).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    rounds: u64,
+    /// Also ndarray with burn's own conv (about 20 s per encoder step).
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    slow_references: bool,
+    /// Only the default backend.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    only_default: bool,
+    /// Only the variants on this backend.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Where the PyTorch reference runs: cpu, or cuda next to a GPU backend.
+    #[arg(long, default_value = "cpu")]
+    reference_device: String,
+    /// Do not run the PyTorch reference.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    skip_reference: bool,
+    /// The interactive module on both sides.
+    #[arg(long, value_enum, default_value_t = BenchInteraction::Structural)]
+    interaction: BenchInteraction,
+}
 
 fn main() -> Result<()> {
     simoun_train::allocator::keep_freed_memory();
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    // `--help` anywhere (`simoun train --help`, `cargo xtask bench update --help`) is a
-    // request for the usage, not an option missing its value.
-    if args.iter().any(|a| a == "-h" || a == "--help") {
-        println!("{USAGE}");
-        return Ok(());
-    }
-    match args.first().map(String::as_str) {
-        Some("bench") => bench(&args[1..]),
-        Some("train") => train(&args[1..]),
-        Some("eval") => eval(&args[1..]),
-        None => {
-            println!("{USAGE}");
+    match Cli::parse().command {
+        Command::Train(args) => train(args),
+        Command::Eval(args) => eval(args),
+        Command::Bench { part } => bench(part),
+        Command::Config {
+            action:
+                ConfigAction::Show {
+                    task,
+                    observation,
+                    set,
+                },
+        } => {
+            let config = preset_config(&task, observation)?.with_overrides(&set)?;
+            config.validate()?;
+            print!("{}", config.to_toml());
             Ok(())
         }
-        Some(other) => bail!("unknown command `{other}`\n{USAGE}"),
     }
 }
 
-fn train(args: &[String]) -> Result<()> {
-    let opts = Options::parse(args)?;
-    let stop_at = opts.number("stop-at")?;
-    let mut trainer = if let Some(dir) = opts.get("resume") {
-        opts.only(&["resume", "stop-at"])?;
-        Trainer::resume(&PathBuf::from(dir))?
+/// The task's preset for pixels, or its state-vector variant.
+fn preset_config(task: &str, observation: Option<Observation>) -> Result<TrainConfig> {
+    Ok(match observation {
+        None | Some(Observation::Pixels) => TrainConfig::for_task(task)?,
+        Some(Observation::State) => TrainConfig::dmc_state(task)?,
+    })
+}
+
+fn train(args: TrainArgs) -> Result<()> {
+    let mut trainer = if let Some(dir) = &args.resume {
+        Trainer::resume(dir)?
     } else {
-        opts.only(&[
-            "task",
-            "observation",
-            "seed",
-            "config",
-            "run-dir",
-            "set",
-            "stop-at",
-            "backend",
-        ])?;
-        let task = opts.get("task").unwrap_or("cartpole-swingup");
-        let mut config = match (opts.get("config"), opts.get("observation")) {
-            (Some(file), _) => TrainConfig::from_file(&PathBuf::from(file))?,
-            (None, None | Some("pixels")) => TrainConfig::for_task(task)?,
-            (None, Some("state")) => TrainConfig::dmc_state(task)?,
-            (None, Some(other)) => bail!("--observation expects pixels or state, got `{other}`"),
+        let task = args.task.as_deref().unwrap_or("cartpole-swingup");
+        let mut config = match &args.config {
+            Some(file) => TrainConfig::from_file(file)?,
+            None => preset_config(task, args.observation)?,
         };
-        if opts.get("config").is_some() && opts.get("task").is_some() {
+        if args.config.is_some() && args.task.is_some() {
             config.task = task.to_string();
         }
-        if let Some(seed) = opts.number("seed")? {
+        if let Some(seed) = args.seed {
             config.seed = seed;
         }
-        if let Some(backend) = opts.get("backend") {
-            config.backend = backend.to_string();
+        if let Some(backend) = args.backend {
+            config.backend = backend;
         }
-        let config = config.with_overrides(&opts.all("set"))?;
+        let config = config.with_overrides(&args.set)?;
         config.validate()?;
         let obs = match config.observation {
-            ObservationMode::Pixels => "pixels",
-            ObservationMode::State => "state",
+            simoun_train::ObservationMode::Pixels => "pixels",
+            simoun_train::ObservationMode::State => "state",
         };
-        let run_dir = opts.get("run-dir").map(PathBuf::from).unwrap_or_else(|| {
+        let run_dir = args.run_dir.unwrap_or_else(|| {
             PathBuf::from(format!("runs/{}-{obs}-seed{}", config.task, config.seed))
         });
         Trainer::new(config, &run_dir)?
     };
-    if let Some(step) = stop_at {
+    if let Some(step) = args.stop_at {
         trainer.stop_at(step);
     }
     trainer.run()
 }
 
-fn eval(args: &[String]) -> Result<()> {
-    let dir = args.first().context("eval needs a run directory")?;
-    let opts = Options::parse(&args[1..])?;
-    opts.only(&["episodes"])?;
-    let mut trainer = Trainer::resume(&PathBuf::from(dir))?;
-    let episodes = opts.number("episodes")?.map(|n| n as usize).unwrap_or(20);
-    let (mean, std, n) = trainer.evaluate(episodes)?;
+fn eval(args: EvalArgs) -> Result<()> {
+    let mut trainer = Trainer::resume(&args.run_dir)?;
+    let (mean, std, n) = trainer.evaluate(args.episodes)?;
     println!(
-        "eval {dir} at env step {}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
+        "eval {} at env step {}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
+        args.run_dir.display(),
         trainer.env_step()
     );
     Ok(())
 }
 
-fn bench(args: &[String]) -> Result<()> {
-    let Some(part) = args.first() else {
-        bail!("bench needs a part: env, replay or update\n{USAGE}");
-    };
-    let opts = Options::parse(&args[1..])?;
-    match part.as_str() {
-        "env" => {
-            opts.only(&["task", "action-repeat", "steps", "repeats"])?;
-            let root = repo_root()?;
-            bench_env(&EnvBenchArgs {
-                task: opts.get("task").unwrap_or("cartpole-swingup").to_string(),
-                action_repeat: opts.number("action-repeat")?.map(|n| n as usize),
-                steps: opts.number("steps")?.map_or(200, |n| n as usize),
-                repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
-                python: root.join(".venv/bin/python"),
-                root,
-            })
-        }
-        "replay" => {
-            opts.only(&["transitions", "batch", "repeats", "skip-update"])?;
-            bench_replay(&ReplayBenchArgs {
-                transitions: opts.number("transitions")?.map_or(50_000, |n| n as usize),
-                batch: opts.number("batch")?.map_or(128, |n| n as usize),
-                repeats: opts.number("repeats")?.map_or(5, |n| n as usize),
-                skip_update: opts.get("skip-update") == Some("true"),
-            })
-        }
-        "update" => {
-            opts.only(&[
-                "batch",
-                "encoder-batch",
-                "size",
-                "repeats",
-                "rounds",
-                "slow-references",
-                "only-default",
-                "backend",
-                "reference-device",
-                "skip-reference",
-                "interaction",
-            ])?;
-            let root = repo_root()?;
-            let batches = match opts.get("batch") {
-                Some(list) => list
-                    .split(',')
-                    .map(|b| {
-                        b.trim()
-                            .parse::<usize>()
-                            .with_context(|| format!("--batch: `{b}` is not a batch size"))
-                    })
-                    .collect::<Result<Vec<_>>>()?,
-                None => vec![128, 64],
-            };
-            bench_update(&UpdateBenchArgs {
-                batches,
-                encoder_batch: opts.number("encoder-batch")?.map_or(128, |n| n as usize),
-                size: opts.number("size")?.map_or(84, |n| n as usize),
-                repeats: opts.number("repeats")?.map_or(3, |n| n as usize),
-                rounds: match opts.number("rounds")? {
-                    Some(0) => bail!("--rounds: at least 1 round"),
-                    n => n.map_or(1, |n| n as usize),
-                },
-                slow_references: opts.get("slow-references") == Some("true"),
-                only_default: opts.get("only-default") == Some("true"),
-                backend: match opts.get("backend") {
-                    Some(b) if available_backends().contains(&b) => Some(b.to_string()),
-                    Some(other) => bail!(
-                        "--backend: `{other}` is not a backend of this build ({})",
-                        available_backends().join(", ")
-                    ),
-                    None => None,
-                },
-                reference_device: opts.get("reference-device").unwrap_or("cpu").to_string(),
-                skip_reference: opts.get("skip-reference") == Some("true"),
-                interaction: match opts.get("interaction").unwrap_or("structural") {
-                    "structural" => InteractionKind::Structural,
-                    "gated-r1" => InteractionKind::GatedR1,
-                    other => bail!(
-                        "--interaction: `{other}` is not a module the reference has \
-                         (structural, gated-r1)"
-                    ),
-                },
-                python: root.join(".venv/bin/python"),
-                root,
-            })
-        }
-        other => bail!("unknown bench part `{other}` (available: env, replay, update)"),
-    }
-}
-
-/// `--key value` pairs, in order (a key may repeat, as `--set`).
-struct Options(Vec<(String, String)>);
-
-impl Options {
-    fn parse(args: &[String]) -> Result<Self> {
-        let mut pairs = Vec::new();
-        let mut it = args.iter();
-        while let Some(key) = it.next() {
-            let key = key
-                .strip_prefix("--")
-                .with_context(|| format!("expected an option like --task, got `{key}`"))?;
-            let value = it
-                .next()
-                .with_context(|| format!("--{key} needs a value"))?;
-            pairs.push((key.to_string(), value.clone()));
-        }
-        Ok(Self(pairs))
-    }
-
-    fn only(&self, allowed: &[&str]) -> Result<()> {
-        for (k, _) in &self.0 {
-            if !allowed.contains(&k.as_str()) {
+fn bench(part: BenchPart) -> Result<()> {
+    let root = repo_root()?;
+    let python = root.join(".venv/bin/python");
+    match part {
+        BenchPart::Env {
+            task,
+            action_repeat,
+            steps,
+            repeats,
+        } => bench_env(&EnvBenchArgs {
+            task,
+            action_repeat,
+            steps,
+            repeats,
+            python,
+            root,
+        }),
+        BenchPart::Replay {
+            transitions,
+            batch,
+            repeats,
+            skip_update,
+        } => bench_replay(&ReplayBenchArgs {
+            transitions,
+            batch,
+            repeats,
+            skip_update,
+        }),
+        BenchPart::Update(a) => {
+            if let Some(b) = &a.backend
+                && !available_backends().contains(&b.as_str())
+            {
                 bail!(
-                    "unknown option --{k} here (allowed: --{})",
-                    allowed.join(", --")
+                    "--backend: `{b}` is not a backend of this build ({})",
+                    available_backends().join(", ")
                 );
             }
-        }
-        Ok(())
-    }
-
-    fn get(&self, key: &str) -> Option<&str> {
-        self.0
-            .iter()
-            .rev()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
-    }
-
-    fn all(&self, key: &str) -> Vec<String> {
-        self.0
-            .iter()
-            .filter(|(k, _)| k == key)
-            .map(|(_, v)| v.clone())
-            .collect()
-    }
-
-    fn number(&self, key: &str) -> Result<Option<u64>> {
-        self.get(key)
-            .map(|v| {
-                v.parse()
-                    .with_context(|| format!("--{key} expects a whole number, got `{v}`"))
+            bench_update(&UpdateBenchArgs {
+                batches: a.batch,
+                encoder_batch: a.encoder_batch,
+                size: a.size,
+                repeats: a.repeats,
+                rounds: a.rounds as usize,
+                slow_references: a.slow_references,
+                only_default: a.only_default,
+                backend: a.backend,
+                reference_device: a.reference_device,
+                skip_reference: a.skip_reference,
+                interaction: match a.interaction {
+                    BenchInteraction::Structural => InteractionKind::Structural,
+                    BenchInteraction::GatedR1 => InteractionKind::GatedR1,
+                },
+                python,
+                root,
             })
-            .transpose()
+        }
     }
 }
 
