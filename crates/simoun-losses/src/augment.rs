@@ -62,7 +62,7 @@ pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng) -> Tensor<5> {
     // Through the encoder's conv op: on the CPU backends all threads work on it (burn's
     // padded conv2d runs there on one thread).
     let bias = Tensor::zeros([c], &device);
-    let out = simoun_nn::conv2d_padded(frames.reshape([b * k, c, h, w]), weight, bias, 1);
+    let out = simoun_kernels::conv2d_padded(frames.reshape([b * k, c, h, w]), weight, bias, 1);
     out.reshape([b, k, c, h, w])
 }
 

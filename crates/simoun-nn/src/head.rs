@@ -1,11 +1,11 @@
 //! The FC head of each path: flatten, FC to 50, LayerNorm, and tanh (DMControl only).
 
-use crate::dense::dense;
 use crate::init;
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear};
 use burn::tensor::{Device, Tensor};
+use simoun_kernels::dense::dense;
 
 /// Builds a [`FeatureHead`].
 #[derive(Config, Debug)]

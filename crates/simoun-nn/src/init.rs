@@ -4,7 +4,7 @@
 //! `Initializer::Orthogonal` performs its QR with tensor ops, which takes minutes for the
 //! 39,200 x 50 head of an 84x84 encoder.
 
-use crate::conv::ValidConv2d;
+use crate::valid_conv::ValidConv2d;
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Device, Distribution, Tensor, TensorData};

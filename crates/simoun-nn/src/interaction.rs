@@ -16,10 +16,8 @@
 //!
 //! At `beta = 0` the structural modules are the identity.
 
-use crate::attention::attention;
-use crate::conv::ValidConv2d;
 use crate::init;
-use crate::structure_attention::structure_attention;
+use crate::valid_conv::ValidConv2d;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::pool::AvgPool2dConfig;
@@ -28,6 +26,8 @@ use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
+use simoun_kernels::attention::attention;
+use simoun_kernels::structure_attention::structure_attention;
 
 /// Which interaction runs between the paths.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

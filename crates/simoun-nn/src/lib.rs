@@ -5,27 +5,22 @@
 //! conv trunks and the FC heads a [`interaction`] module lets the paths exchange structure;
 //! a [`fusion`] joins the two 50-d features into the state. [`Actor`] and [`TwinCritic`] are
 //! SAC's heads on that state.
+//!
+//! The layers run through `simoun-kernels`' dispatch functions: host ops with our own
+//! backward on flex and ndarray, burn's ops elsewhere. This crate holds networks only.
 
 pub mod actor;
-pub mod attention;
-pub mod conv;
-mod cpu;
 pub mod critic;
-pub mod dense;
 pub mod dual_path;
 pub mod fusion;
 pub mod head;
-pub mod host_gemm;
-pub mod host_tensor;
 pub mod init;
 pub mod interaction;
 pub mod mlp;
-pub mod softmax;
-pub mod structure_attention;
 pub mod trunk;
+pub mod valid_conv;
 
 pub use actor::{Actor, ActorConfig, PolicySample};
-pub use conv::{ValidConv2d, conv2d_padded, conv2d_valid, conv2d_valid_relu};
 pub use critic::{TwinCritic, TwinCriticConfig};
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
 pub use fusion::{Fusion, FusionKind};
@@ -35,3 +30,4 @@ pub use interaction::{
 };
 pub use mlp::{Mlp, MlpConfig};
 pub use trunk::{ConvTrunk, ConvTrunkConfig};
+pub use valid_conv::ValidConv2d;

@@ -1,7 +1,7 @@
 //! The conv trunk of each path: four 3x3 convolutions of 32 channels with ReLU.
 
-use crate::conv::ValidConv2d;
 use crate::init;
+use crate::valid_conv::ValidConv2d;
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};

@@ -11,7 +11,7 @@ mod common;
 
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use simoun_nn::conv::{ConvImplementation, set_conv_implementation};
+use simoun_kernels::conv::{ConvImplementation, set_conv_implementation};
 use simoun_sac::{Agent, AgentConfig, UpdateStats};
 
 const SIZE: usize = 40;

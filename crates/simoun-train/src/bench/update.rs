@@ -11,7 +11,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Distribution, Tensor};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use simoun_nn::conv::{
+use simoun_kernels::conv::{
     ConvImplementation, direct_kernels_available, set_conv_implementation, set_direct_kernels,
 };
 use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig, InteractionKind};

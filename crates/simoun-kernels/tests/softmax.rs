@@ -8,7 +8,7 @@ mod common;
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::to_vec;
-use simoun_nn::softmax::softmax_last_dim;
+use simoun_kernels::softmax::softmax_last_dim;
 
 #[test]
 fn values_and_gradients_equal_burns_softmax() {

@@ -38,6 +38,11 @@ pub fn host_backend(device: &Device) -> Option<HostBackend> {
     of(device.as_dispatch())
 }
 
+/// Elements per parallel task of the elementwise passes (Adam, blend): large enough that
+/// a task outweighs its scheduling, small enough that the 1024 x 1024 layers split over
+/// every core.
+pub const ELEMENTS_PER_TASK: usize = 1 << 15;
+
 /// Whether the host ops serve `device`: flex or ndarray, with or without autodiff.
 pub fn host_ops_serve(device: &Device) -> bool {
     host_backend(device).is_some()

@@ -1,13 +1,13 @@
 //! Times the host convolution's three passes on the encoder's layer shapes (Fig. A1:
 //! 9x84x84 input, a stride-2 conv then three stride-1 convs, 32 channels, 3x3), printing
-//! milliseconds and GFLOP/s per pass, so a change to `simoun_nn::conv::host` can be
+//! milliseconds and GFLOP/s per pass, so a change to `simoun_kernels::conv::host` can be
 //! judged on its own before `cargo xtask bench update` judges the whole update.
 //!
-//! `cargo run --release -p simoun-nn --example conv_layers -- [batch] [repeats] [gemm]`
+//! `cargo run --release -p simoun-kernels --example conv_layers -- [batch] [repeats] [gemm]`
 //! (`gemm`: the GEMM paths only, the direct AVX-512 kernels switched off).
 
-use simoun_nn::conv::host::{self, ConvGeometry};
-use simoun_nn::conv::{direct_kernels_available, set_direct_kernels};
+use simoun_kernels::conv::host::{self, ConvGeometry};
+use simoun_kernels::conv::{direct_kernels_available, set_direct_kernels};
 use std::time::Instant;
 
 fn values(len: usize) -> Vec<f32> {

@@ -10,7 +10,7 @@ use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
-use simoun_nn::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
+use simoun_kernels::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
 
 /// `(batch, c_in, h, w, c_out, kernel, stride)` as the encoder uses them, and odd ones.
 /// The two encoder-sized ones span several blocks of columns (`conv::host` works on

@@ -1,8 +1,8 @@
 //! A convolution layer with learnable weight and bias and no padding.
 
-use super::{conv2d_valid, conv2d_valid_relu};
 use burn::module::{Module, Param};
 use burn::tensor::Tensor;
+use simoun_kernels::conv::{conv2d_valid, conv2d_valid_relu};
 
 /// `[B, C_in, H, W] -> [B, C_out, (H - k) / s + 1, (W - k) / s + 1]`, through
 /// [`conv2d_valid`] so the CPU backends get the host op.

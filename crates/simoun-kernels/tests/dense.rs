@@ -8,7 +8,7 @@ mod common;
 use burn::tensor::module::linear;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
-use simoun_nn::dense::dense;
+use simoun_kernels::dense::dense;
 
 /// `(rows, inputs, outputs)`: a head at DMControl size, a ragged split, a tiny layer.
 const CASES: [(usize, usize, usize); 3] = [(4, 39_200, 50), (3, 5_001, 7), (2, 3, 2)];

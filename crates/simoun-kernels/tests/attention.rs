@@ -9,7 +9,7 @@ mod common;
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
-use simoun_nn::attention::attention;
+use simoun_kernels::attention::attention;
 
 #[test]
 fn values_and_gradients_equal_burns_composition() {

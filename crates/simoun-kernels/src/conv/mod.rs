@@ -1,19 +1,19 @@
-//! Valid (unpadded) convolutions, the encoder's only convolution kind.
+//! Convolutions: valid (the encoder's) and zero-padded (the random-conv augmentation's).
 //!
-//! On the CPU backends (flex, ndarray) the convolution and both of its gradients run as
-//! im2col + GEMM on host buffers ([`host`]), hooked into burn through a backend extension
-//! ([`extension`]); elsewhere (GPU backends, libtorch) burn's own `conv2d` runs. Both give
-//! the same numbers within float rounding (tests/conv.rs).
+//! On the CPU backends (flex, ndarray) the convolution and both of its gradients run on
+//! host buffers ([`host`]), hooked into burn through a backend extension ([`extension`]):
+//! direct AVX-512 kernels (`direct`) where the CPU has them and the shape suits them,
+//! shifted GEMMs on the image for stride-1 forwards (`shifted`), im2col + GEMM otherwise.
+//! Elsewhere (GPU backends, libtorch) burn's own `conv2d` runs. All give the same numbers
+//! within float rounding (tests/conv.rs).
 
 mod direct;
 pub mod extension;
 pub mod host;
-mod layer;
 mod shifted;
 
 pub use direct::{direct_kernels_available, set_direct_kernels};
 pub use extension::HostConvOps;
-pub use layer::ValidConv2d;
 
 use crate::host_tensor::host_ops_serve;
 use burn::backend::Dispatch;

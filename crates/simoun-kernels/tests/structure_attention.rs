@@ -8,7 +8,7 @@ mod common;
 
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
-use simoun_nn::structure_attention::{structure_attention, structure_attention_composed};
+use simoun_kernels::structure_attention::{structure_attention, structure_attention_composed};
 
 #[test]
 fn values_and_gradients_equal_burns_composition() {
