@@ -6,8 +6,8 @@
 //! `cargo run --release -p simoun-kernels --example conv_layers -- [batch] [repeats] [gemm]`
 //! (`gemm`: the GEMM paths only, the direct AVX-512 kernels switched off).
 
+use simoun_kernels::conv::direct_kernels_available;
 use simoun_kernels::conv::host::{self, ConvGeometry};
-use simoun_kernels::conv::{direct_kernels_available, set_direct_kernels};
 use std::time::Instant;
 
 fn values(len: usize) -> Vec<f32> {
@@ -39,9 +39,7 @@ fn main() {
     let repeats: usize = args
         .next()
         .map_or(5, |a| a.parse().expect("repeats: an integer"));
-    if args.next().as_deref() == Some("gemm") {
-        set_direct_kernels(false);
-    }
+    let direct = args.next().as_deref() != Some("gemm");
     let layers = [
         (3, 84, 2),
         (6, 84, 2),
@@ -52,7 +50,7 @@ fn main() {
     ];
     println!(
         "host conv, batch {batch}, best of {repeats}, direct kernels {}",
-        if direct_kernels_available() {
+        if direct && direct_kernels_available() {
             "on"
         } else {
             "off"
@@ -70,6 +68,7 @@ fn main() {
             kernel: 3,
             stride,
             padding: 0,
+            direct,
         };
         let x = values(batch * c_in * size * size);
         let w = values(32 * c_in * 9);

@@ -21,4 +21,4 @@ pub mod host_tensor;
 pub mod softmax;
 pub mod structure_attention;
 
-pub use conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu};
+pub use conv::{ConvChoice, ConvImplementation, conv2d_padded, conv2d_valid, conv2d_valid_relu};

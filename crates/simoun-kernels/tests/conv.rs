@@ -10,7 +10,17 @@ use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
-use simoun_kernels::conv::{conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves};
+use simoun_kernels::conv::{
+    ConvChoice, conv2d_padded, conv2d_valid, conv2d_valid_relu, host_conv_serves,
+};
+
+/// The default choice: the host op, with its direct kernels where the CPU has them.
+const fn default_choice() -> ConvChoice {
+    ConvChoice {
+        implementation: simoun_kernels::ConvImplementation::Auto,
+        direct_kernels: true,
+    }
+}
 
 /// `(batch, c_in, h, w, c_out, kernel, stride)` as the encoder uses them, and odd ones.
 /// The two encoder-sized ones span several blocks of columns (`conv::host` works on
@@ -51,8 +61,12 @@ fn check_gradients(device: Device, x_needs_grad: bool, rectify: bool) {
             let weight = weight.clone().require_grad();
             let bias = bias.clone().require_grad();
             let y = match (ours, rectify) {
-                (true, false) => conv2d_valid(x.clone(), weight.clone(), bias.clone(), s),
-                (true, true) => conv2d_valid_relu(x.clone(), weight.clone(), bias.clone(), s),
+                (true, false) => {
+                    conv2d_valid(x.clone(), weight.clone(), bias.clone(), s, default_choice())
+                }
+                (true, true) => {
+                    conv2d_valid_relu(x.clone(), weight.clone(), bias.clone(), s, default_choice())
+                }
                 (false, _) => {
                     let options = ConvOptions::new([s, s], [0, 0], [1, 1], 1);
                     let y = conv2d(x.clone(), weight.clone(), Some(bias.clone()), options);
@@ -128,9 +142,15 @@ fn forward_without_autodiff_equals_burns_conv2d() {
                 Some(bias.clone()),
                 options,
             ));
-            let got = to_vec(conv2d_valid(x.clone(), weight.clone(), bias.clone(), s));
+            let got = to_vec(conv2d_valid(
+                x.clone(),
+                weight.clone(),
+                bias.clone(),
+                s,
+                default_choice(),
+            ));
             assert_close("forward", &got, &want);
-            let rectified = to_vec(conv2d_valid_relu(x, weight, bias, s));
+            let rectified = to_vec(conv2d_valid_relu(x, weight, bias, s, default_choice()));
             let want: Vec<f32> = want.iter().map(|v| v.max(0.0)).collect();
             assert_close("forward relu", &rectified, &want);
         }
@@ -159,7 +179,7 @@ fn padded_conv_equals_burns_padded_conv2d() {
                     bias.clone().require_grad(),
                 );
                 let y = if ours {
-                    conv2d_padded(x.clone(), weight.clone(), bias.clone(), p)
+                    conv2d_padded(x.clone(), weight.clone(), bias.clone(), p, default_choice())
                 } else {
                     let options = ConvOptions::new([1, 1], [p, p], [1, 1], 1);
                     conv2d(x.clone(), weight.clone(), Some(bias.clone()), options)

@@ -4,6 +4,7 @@ use burn::tensor::{Tensor, TensorData};
 use rand::Rng;
 use rand::distr::Distribution;
 use serde::{Deserialize, Serialize};
+use simoun_kernels::conv::{ConvChoice, conv2d_padded};
 
 /// Which augmentation the appearance path sees.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -51,8 +52,9 @@ pub fn random_shift(
 }
 
 /// Random convolution: one 3x3, 3-to-3-channel filter with Xavier-normal weights, drawn
-/// from `rng`, applied (padding 1) to every frame of `[B, k, 3, H, W]`.
-pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng) -> Tensor<5> {
+/// from `rng`, applied (padding 1) to every frame of `[B, k, 3, H, W]` with the
+/// convolution `choice`.
+pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng, choice: ConvChoice) -> Tensor<5> {
     let [b, k, c, h, w] = frames.dims();
     let std = (2.0f32 / (2.0 * (c * 9) as f32)).sqrt();
     let normal = rand_distr_normal(std);
@@ -62,7 +64,7 @@ pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng) -> Tensor<5> {
     // Through the encoder's conv op: on the CPU backends all threads work on it (burn's
     // padded conv2d runs there on one thread).
     let bias = Tensor::zeros([c], &device);
-    let out = simoun_kernels::conv2d_padded(frames.reshape([b * k, c, h, w]), weight, bias, 1);
+    let out = conv2d_padded(frames.reshape([b * k, c, h, w]), weight, bias, 1, choice);
     out.reshape([b, k, c, h, w])
 }
 

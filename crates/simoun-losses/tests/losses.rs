@@ -142,7 +142,7 @@ fn random_conv_applies_one_filter_to_every_frame() {
     let frame = Tensor::<5>::random([2, 1, 3, 8, 8], Distribution::Uniform(0.0, 1.0), &device);
     let stack = frame.repeat_dim(1, 3);
     let mut rng = StdRng::seed_from_u64(1);
-    let out = random_conv(stack.clone(), &mut rng);
+    let out = random_conv(stack.clone(), &mut rng, Default::default());
     assert_eq!(out.dims(), [2, 3, 3, 8, 8]);
     let a = out.clone().narrow(1, 0, 1);
     let c = out.narrow(1, 2, 1);
@@ -150,9 +150,9 @@ fn random_conv_applies_one_filter_to_every_frame() {
         (a - c).abs().max().into_scalar::<f32>() < 1e-6,
         "same filter for all frames"
     );
-    let again = random_conv(stack.clone(), &mut rng);
+    let again = random_conv(stack.clone(), &mut rng, Default::default());
     assert!(
-        (again - random_conv(stack, &mut rng))
+        (again - random_conv(stack, &mut rng, Default::default()))
             .abs()
             .max()
             .into_scalar::<f32>()

@@ -10,6 +10,7 @@ use crate::trunk::{ConvTrunk, ConvTrunkConfig};
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+use simoun_kernels::conv::ConvChoice;
 
 /// Builds a [`DualPathEncoder`].
 #[derive(Config, Debug)]
@@ -47,6 +48,9 @@ pub struct DualPathConfig {
     /// How the two features are fused.
     #[config(default = "FusionKind::Concat")]
     pub fusion: FusionKind,
+    /// The convolution implementation of every conv.
+    #[config(default = "ConvChoice::default()")]
+    pub conv: ConvChoice,
 }
 
 impl DualPathConfig {
@@ -60,6 +64,7 @@ impl DualPathConfig {
         let trunk = |in_channels| {
             ConvTrunkConfig::new(in_channels)
                 .with_later_stride(self.later_stride)
+                .with_conv(self.conv)
                 .init(device)
         };
         let (h, w) = ConvTrunkConfig::new(3)
@@ -78,6 +83,7 @@ impl DualPathConfig {
                 .with_key_dim(self.interaction_key_dim)
                 .with_positions(self.interaction_positions)
                 .with_scale(self.interaction_scale)
+                .with_conv(self.conv)
                 .init(device),
             motion_head: head(),
             appearance_head: head(),

@@ -27,6 +27,7 @@ use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use simoun_kernels::attention::attention;
+use simoun_kernels::conv::ConvChoice;
 use simoun_kernels::structure_attention::structure_attention;
 
 /// Which interaction runs between the paths.
@@ -123,6 +124,9 @@ pub struct InteractionConfig {
     /// Score scaling; `None` takes [`InteractionKind::default_scale`].
     #[config(default = "None")]
     pub scale: Option<AttentionScale>,
+    /// The convolution implementation of its 1x1 convs.
+    #[config(default = "ConvChoice::default()")]
+    pub conv: ConvChoice,
 }
 
 impl InteractionConfig {
@@ -135,7 +139,7 @@ impl InteractionConfig {
     /// The module.
     pub fn init(&self, device: &Device) -> Interaction {
         let (c, d) = (self.channels, self.resolved_key_dim());
-        let one = |i, o| init::conv(i, o, 1, 1, device);
+        let one = |i, o| init::conv(i, o, 1, 1, device).with_choice(self.conv);
         let beta = || match self.beta {
             BetaMode::Learned => Some(Param::from_tensor(Tensor::zeros([1], device))),
             BetaMode::Fixed(_) => None,

@@ -5,6 +5,7 @@ use crate::valid_conv::ValidConv2d;
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+use simoun_kernels::conv::ConvChoice;
 
 /// Builds a [`ConvTrunk`].
 #[derive(Config, Debug)]
@@ -17,18 +18,22 @@ pub struct ConvTrunkConfig {
     /// Stride of every layer after the first: 1 for DMControl, 2 for driving.
     #[config(default = 1)]
     pub later_stride: usize,
+    /// The convolution implementation.
+    #[config(default = "ConvChoice::default()")]
+    pub conv: ConvChoice,
 }
 
 impl ConvTrunkConfig {
     /// The trunk, orthogonally initialised.
     pub fn init(&self, device: &Device) -> ConvTrunk {
         let c = self.channels;
+        let conv = |c_in, stride| init::conv(c_in, c, 3, stride, device).with_choice(self.conv);
         ConvTrunk {
             convs: vec![
-                init::conv(self.in_channels, c, 3, 2, device),
-                init::conv(c, c, 3, self.later_stride, device),
-                init::conv(c, c, 3, self.later_stride, device),
-                init::conv(c, c, 3, self.later_stride, device),
+                conv(self.in_channels, 2),
+                conv(c, self.later_stride),
+                conv(c, self.later_stride),
+                conv(c, self.later_stride),
             ],
         }
     }

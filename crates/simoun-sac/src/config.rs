@@ -1,6 +1,7 @@
 //! Every hyperparameter of the agent, with Table A2's DMControl defaults.
 
 use serde::{Deserialize, Serialize};
+use simoun_kernels::conv::ConvChoice;
 use simoun_losses::{Augmentation, CuriosityKind, CuriosityScale, Similarity, TransitionTarget};
 use simoun_nn::{AttentionScale, BetaMode, FusionKind, InteractionKind, InteractionPositions};
 
@@ -60,6 +61,10 @@ pub struct EncoderSettings {
     pub interaction_scale: Option<AttentionScale>,
     /// Fusion of the two features.
     pub fusion: FusionKind,
+    /// The convolution implementation of every conv and of the random-conv augmentation
+    /// (`{ implementation = "auto" | "burn", direct_kernels = true | false }`).
+    #[serde(default)]
+    pub conv: ConvChoice,
 }
 
 impl EncoderSettings {
@@ -78,6 +83,7 @@ impl EncoderSettings {
             interaction_positions: None,
             interaction_scale: None,
             fusion: FusionKind::Concat,
+            conv: ConvChoice::default(),
         }
     }
 }

@@ -11,15 +11,20 @@ mod common;
 
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use simoun_kernels::conv::{ConvImplementation, set_conv_implementation};
+use simoun_kernels::conv::{ConvChoice, ConvImplementation};
 use simoun_sac::{Agent, AgentConfig, UpdateStats};
 
 const SIZE: usize = 40;
 
 /// Losses of three updates and the mean action for a fixed observation afterwards.
 fn run(device: Device, conv: ConvImplementation) -> (Vec<UpdateStats>, Vec<f32>) {
-    set_conv_implementation(conv);
     let mut config = AgentConfig::simoun_dmc(3, SIZE);
+    if let Some(e) = &mut config.encoder {
+        e.conv = ConvChoice {
+            implementation: conv,
+            direct_kernels: true,
+        };
+    }
     config.hidden_dim = 64;
     config.aux_hidden_dim = 32;
     let mut agent = Agent::new(config, 0, 2, &device, 3).unwrap();
@@ -41,7 +46,6 @@ fn run(device: Device, conv: ConvImplementation) -> (Vec<UpdateStats>, Vec<f32>)
     }
     let frame: Vec<u8> = (0..k * 3 * SIZE * SIZE).map(|i| (i % 251) as u8).collect();
     let action = agent.act(agent.obs_tensor_pixels(&frame, [1, k, 3, SIZE, SIZE]), true);
-    set_conv_implementation(ConvImplementation::Auto);
     (stats, action)
 }
 

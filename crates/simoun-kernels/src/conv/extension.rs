@@ -22,7 +22,8 @@ use burn::backend::{Autodiff, Backend, TensorMetadata, backend_extension};
 )]
 pub trait HostConvOps: Backend {
     /// `conv(x, weight) + bias` with the given stride and zero padding, then `max(., 0)`
-    /// when `relu`: x `[B, C, H, W]`, weight `[O, C, k, k]`, bias `[O]`.
+    /// when `relu`: x `[B, C, H, W]`, weight `[O, C, k, k]`, bias `[O]`; the direct
+    /// kernels run only when `direct` (and the CPU and shape suit them).
     fn host_conv2d(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
@@ -30,6 +31,7 @@ pub trait HostConvOps: Backend {
         stride: usize,
         padding: usize,
         relu: bool,
+        direct: bool,
     ) -> FloatTensor<Self>;
 }
 
@@ -42,8 +44,9 @@ impl HostConvOps for burn::backend::Flex {
         stride: usize,
         padding: usize,
         relu: bool,
+        direct: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu, direct)
     }
 }
 
@@ -56,8 +59,9 @@ impl HostConvOps for burn::backend::NdArray {
         stride: usize,
         padding: usize,
         relu: bool,
+        direct: bool,
     ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu)
+        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu, direct)
     }
 }
 
@@ -69,8 +73,9 @@ fn forward_on_host<B: HostRead>(
     stride: usize,
     padding: usize,
     relu: bool,
+    direct: bool,
 ) -> FloatTensor<B> {
-    let g = geometry(x, weight, stride, padding);
+    let g = geometry(x, weight, stride, padding, direct);
     let y = B::with_host(x, |x| {
         B::with_host(weight, |w| {
             B::with_host(bias, |b| host::forward(&g, x, w, b, relu))
@@ -90,6 +95,8 @@ struct HostConv2dState<B: Backend> {
     weight: FloatTensor<B>,
     stride: usize,
     padding: usize,
+    /// Whether the direct kernels may run.
+    direct: bool,
     /// The rectified output when the ReLU was fused (its sign masks the gradient).
     relu_output: Option<FloatTensor<B>>,
 }
@@ -105,10 +112,11 @@ impl<B: HostRead> Backward<B, 3> for HostConv2dBackward {
             weight,
             stride,
             padding,
+            direct,
             relu_output,
         } = ops.state;
         let device = dy.device();
-        let g = geometry(&x, &weight, stride, padding);
+        let g = geometry(&x, &weight, stride, padding, direct);
         let weight_shape = weight.shape().dims::<4>();
         if let Some(node) = node_x {
             let dx = B::with_host(&weight, |w| {
@@ -145,6 +153,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
         stride: usize,
         padding: usize,
         relu: bool,
+        direct: bool,
     ) -> FloatTensor<Self> {
         let nodes = [x.node(), weight.node(), bias.node()];
         let (x, weight, bias) = (
@@ -152,7 +161,15 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
             weight.into_primitive(),
             bias.into_primitive(),
         );
-        let y = B::host_conv2d(x.clone(), weight.clone(), bias, stride, padding, relu);
+        let y = B::host_conv2d(
+            x.clone(),
+            weight.clone(),
+            bias,
+            stride,
+            padding,
+            relu,
+            direct,
+        );
         match HostConv2dBackward
             .prepare::<C>(nodes)
             .compute_bound()
@@ -164,6 +181,7 @@ impl<B: HostConvOps + HostRead, C: CheckpointStrategy> HostConvOps for Autodiff<
                     weight,
                     stride,
                     padding,
+                    direct,
                     relu_output: relu.then(|| y.clone()),
                 };
                 prep.finish(state, y)
@@ -185,7 +203,13 @@ fn with_optional_host<B: HostRead, R>(
 }
 
 /// The geometry of a convolution of `x` by `weight`.
-fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize, padding: usize) -> ConvGeometry {
+fn geometry<T: TensorMetadata>(
+    x: &T,
+    weight: &T,
+    stride: usize,
+    padding: usize,
+    direct: bool,
+) -> ConvGeometry {
     let [batch, c_in, h_in, w_in] = x.shape().dims::<4>();
     let [c_out, w_c_in, kh, kw] = weight.shape().dims::<4>();
     assert_eq!(
@@ -209,5 +233,6 @@ fn geometry<T: TensorMetadata>(x: &T, weight: &T, stride: usize, padding: usize)
         kernel: kh,
         stride,
         padding,
+        direct,
     }
 }

@@ -35,6 +35,9 @@ pub struct ConvGeometry {
     pub stride: usize,
     /// Zeros added on every side of the input.
     pub padding: usize,
+    /// Whether the direct kernels may run (they also need AVX-512 and a fitting shape);
+    /// off, the GEMM paths run: the choice a [`super::ConvChoice`] carries.
+    pub direct: bool,
 }
 
 impl ConvGeometry {
@@ -536,6 +539,7 @@ mod tests {
 
     fn geometries() -> Vec<ConvGeometry> {
         let g = |batch, c_in, h_in, w_in, c_out, kernel, stride, padding| ConvGeometry {
+            direct: true,
             batch,
             c_in,
             h_in,

@@ -12,7 +12,7 @@ pub mod extension;
 pub mod host;
 mod shifted;
 
-pub use direct::{direct_kernels_available, set_direct_kernels};
+pub use direct::direct_kernels_available;
 pub use extension::HostConvOps;
 
 use crate::host_tensor::host_ops_serve;
@@ -21,33 +21,37 @@ use burn::tensor::activation;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
-use std::sync::atomic::{AtomicBool, Ordering};
+use serde::{Deserialize, Serialize};
 
-/// Which implementation [`conv2d_valid`] uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which implementation a convolution uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ConvImplementation {
-    /// The host im2col + GEMM op on flex and ndarray, burn's `conv2d` elsewhere.
+    /// The host op on flex and ndarray, burn's `conv2d` elsewhere.
+    #[default]
     Auto,
-    /// burn's `conv2d` everywhere (the reference, and the baseline of `bench update`).
+    /// burn's `conv2d` everywhere (the reference, and a baseline of `bench update`).
     Burn,
 }
 
-static FORCE_BURN: AtomicBool = AtomicBool::new(false);
-
-/// Chooses the convolution for the whole process (benchmarks compare the two).
-pub fn set_conv_implementation(implementation: ConvImplementation) {
-    FORCE_BURN.store(
-        implementation == ConvImplementation::Burn,
-        Ordering::Relaxed,
-    );
+/// The convolution a layer runs: a value the layers carry from their config (not a process
+/// setting), so that benchmarks compare implementations the way a user picks one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConvChoice {
+    /// Host op or burn's.
+    pub implementation: ConvImplementation,
+    /// The host op's direct AVX-512 kernels where the CPU has them (off: its GEMM paths,
+    /// what CPUs without AVX-512 run).
+    pub direct_kernels: bool,
 }
 
-/// The implementation [`conv2d_valid`] uses now.
-pub fn conv_implementation() -> ConvImplementation {
-    if FORCE_BURN.load(Ordering::Relaxed) {
-        ConvImplementation::Burn
-    } else {
-        ConvImplementation::Auto
+impl Default for ConvChoice {
+    fn default() -> Self {
+        Self {
+            implementation: ConvImplementation::Auto,
+            direct_kernels: true,
+        }
     }
 }
 
@@ -58,8 +62,14 @@ pub fn host_conv_serves(device: &Device) -> bool {
 
 /// `conv(x, weight) + bias` without padding: x `[B, C, H, W]`, weight `[O, C, k, k]`,
 /// bias `[O]`, output `[B, O, (H - k) / stride + 1, (W - k) / stride + 1]`.
-pub fn conv2d_valid(x: Tensor<4>, weight: Tensor<4>, bias: Tensor<1>, stride: usize) -> Tensor<4> {
-    convolve(x, weight, bias, stride, 0, false)
+pub fn conv2d_valid(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Tensor<1>,
+    stride: usize,
+    choice: ConvChoice,
+) -> Tensor<4> {
+    convolve(x, weight, bias, stride, 0, false, choice)
 }
 
 /// `conv(x, weight) + bias` at stride 1 with `padding` zeros on every side (the
@@ -69,8 +79,9 @@ pub fn conv2d_padded(
     weight: Tensor<4>,
     bias: Tensor<1>,
     padding: usize,
+    choice: ConvChoice,
 ) -> Tensor<4> {
-    convolve(x, weight, bias, 1, padding, false)
+    convolve(x, weight, bias, 1, padding, false, choice)
 }
 
 /// `relu(conv2d_valid(x, weight, bias, stride))`, fused into the convolution on the CPU
@@ -80,8 +91,9 @@ pub fn conv2d_valid_relu(
     weight: Tensor<4>,
     bias: Tensor<1>,
     stride: usize,
+    choice: ConvChoice,
 ) -> Tensor<4> {
-    convolve(x, weight, bias, stride, 0, true)
+    convolve(x, weight, bias, stride, 0, true, choice)
 }
 
 fn convolve(
@@ -91,8 +103,9 @@ fn convolve(
     stride: usize,
     padding: usize,
     relu: bool,
+    choice: ConvChoice,
 ) -> Tensor<4> {
-    if conv_implementation() == ConvImplementation::Auto && host_conv_serves(&x.device()) {
+    if choice.implementation == ConvImplementation::Auto && host_conv_serves(&x.device()) {
         let y = <Dispatch as HostConvOps>::host_conv2d(
             x.into_dispatch(),
             weight.into_dispatch(),
@@ -100,6 +113,7 @@ fn convolve(
             stride,
             padding,
             relu,
+            choice.direct_kernels,
         );
         Tensor::from_dispatch(y)
     } else {

@@ -47,6 +47,12 @@ impl Agent {
             other => other,
         };
         let obs = to_tensor(&batch.obs);
+        let conv = self
+            .config
+            .encoder
+            .as_ref()
+            .map(|e| e.conv)
+            .unwrap_or_default();
         let (query, key) = match mode {
             Augmentation::None => (obs.clone(), obs.clone()),
             Augmentation::Shift => (
@@ -54,8 +60,8 @@ impl Agent {
                 to_tensor(&random_shift(&batch.obs, b, h, w, 4, &mut self.rng)),
             ),
             Augmentation::Conv | Augmentation::Mixed => (
-                random_conv(obs.clone(), &mut self.rng),
-                random_conv(obs.clone(), &mut self.rng),
+                random_conv(obs.clone(), &mut self.rng, conv),
+                random_conv(obs.clone(), &mut self.rng, conv),
             ),
         };
         let next_obs = to_tensor(&batch.next_obs);

@@ -105,7 +105,8 @@ impl Agent {
                     .with_interaction_key_dim(e.interaction_key_dim)
                     .with_interaction_positions(e.interaction_positions)
                     .with_interaction_scale(e.interaction_scale)
-                    .with_fusion(e.fusion);
+                    .with_fusion(e.fusion)
+                    .with_conv(e.conv);
                 let online = enc.init(device);
                 let target = online.clone().no_grad();
                 (

@@ -11,9 +11,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Distribution, Tensor};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use simoun_kernels::conv::{
-    ConvImplementation, direct_kernels_available, set_conv_implementation, set_direct_kernels,
-};
+use simoun_kernels::conv::{ConvChoice, ConvImplementation, direct_kernels_available};
 use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig, InteractionKind};
 use simoun_replay::{ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, AgentConfig};
@@ -71,6 +69,14 @@ struct Variant {
 impl Variant {
     fn device(&self) -> Result<Device> {
         crate::trainer::device(self.backend)
+    }
+
+    /// The convolution this variant runs, set in the config as a user sets it.
+    fn conv(&self) -> ConvChoice {
+        ConvChoice {
+            implementation: self.conv,
+            direct_kernels: self.direct,
+        }
     }
 }
 
@@ -142,9 +148,15 @@ struct EncoderStep {
     head: FeatureHead,
 }
 
-fn time_encoder_step(device: &Device, batch: usize, size: usize, repeats: usize) -> f64 {
+fn time_encoder_step(
+    device: &Device,
+    batch: usize,
+    size: usize,
+    repeats: usize,
+    conv: ConvChoice,
+) -> f64 {
     device.seed(0);
-    let trunk = ConvTrunkConfig::new(9);
+    let trunk = ConvTrunkConfig::new(9).with_conv(conv);
     let (h, w) = trunk.output_size(size, size);
     let mut model = EncoderStep {
         trunk: trunk.init(device),
@@ -181,6 +193,7 @@ fn time_full_update(
     size: usize,
     repeats: usize,
     interaction: InteractionKind,
+    conv: ConvChoice,
 ) -> Result<f64> {
     let frame_len = 3 * size * size;
     let mut buffer = ReplayBuffer::<u8>::new(ReplayConfig {
@@ -203,6 +216,7 @@ fn time_full_update(
     config.target_update_every = 1;
     if let Some(e) = &mut config.encoder {
         e.interaction = interaction;
+        e.conv = conv;
     }
     let mut agent = Agent::new(config, 0, 1, device, 0)?;
     let mut times = Vec::new();
@@ -297,22 +311,31 @@ fn measure_round(args: &UpdateBenchArgs, rows: &[Row]) -> Result<Round> {
     };
     let mut ours = Vec::with_capacity(rows.len());
     for row in rows {
-        set_conv_implementation(row.variant.conv);
-        set_direct_kernels(row.variant.direct);
         let device = row.variant.device()?;
         ours.push(if row.key == "encoder" {
-            time_encoder_step(&device, args.encoder_batch, args.size, args.repeats)
+            time_encoder_step(
+                &device,
+                args.encoder_batch,
+                args.size,
+                args.repeats,
+                row.variant.conv(),
+            )
         } else {
             let batch = row
                 .key
                 .trim_start_matches("update_b")
                 .parse()
                 .context("batch")?;
-            time_full_update(&device, batch, args.size, args.repeats, args.interaction)?
+            time_full_update(
+                &device,
+                batch,
+                args.size,
+                args.repeats,
+                args.interaction,
+                row.variant.conv(),
+            )?
         });
     }
-    set_conv_implementation(ConvImplementation::Auto);
-    set_direct_kernels(true);
     Ok(Round {
         ours,
         reference,

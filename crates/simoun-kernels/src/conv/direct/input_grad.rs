@@ -18,6 +18,7 @@ pub(super) fn transposed(g: &ConvGeometry) -> ConvGeometry {
         kernel: g.kernel,
         stride: 1,
         padding: 0,
+        direct: g.direct,
     }
 }
 

@@ -31,7 +31,6 @@ pub(super) use weight_grad::{WeightGrad, applies as weight_grad_applies};
 
 use super::host::ConvGeometry;
 use std::mem::MaybeUninit;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Lanes of one AVX-512 vector of `f32`.
 const LANES: usize = 16;
@@ -39,17 +38,9 @@ const LANES: usize = 16;
 /// whose output channels are the forward's input channels).
 const OC_TILE: usize = 8;
 
-static DISABLED: AtomicBool = AtomicBool::new(false);
-
-/// Switches the direct kernels off (or on again) for the whole process, so benchmarks can
-/// time the GEMM paths on the same machine.
-pub fn set_direct_kernels(enabled: bool) {
-    DISABLED.store(!enabled, Ordering::Relaxed);
-}
-
-/// Whether this CPU runs the direct kernels (and they are not switched off).
+/// Whether this CPU can run the direct kernels (AVX-512).
 pub fn direct_kernels_available() -> bool {
-    !DISABLED.load(Ordering::Relaxed) && cpu_has_avx512()
+    cpu_has_avx512()
 }
 
 use crate::cpu::has_avx512 as cpu_has_avx512;
@@ -57,7 +48,7 @@ use crate::cpu::has_avx512 as cpu_has_avx512;
 /// Whether the forward pass of `g` runs here (the weight gradient asks this too, and
 /// whole vectors of output channels, [`weight_grad_applies`]).
 pub(super) fn applies(g: &ConvGeometry) -> bool {
-    direct_kernels_available() && shape_fits(g)
+    g.direct && direct_kernels_available() && shape_fits(g)
 }
 
 /// Whether the input gradient of `g` runs here (stride 1: as the forward pass of its
@@ -65,6 +56,7 @@ pub(super) fn applies(g: &ConvGeometry) -> bool {
 pub(super) fn input_grad_applies(g: &ConvGeometry) -> bool {
     g.stride == 1
         && g.padding == 0
+        && g.direct
         && direct_kernels_available()
         && shape_fits(&input_grad::transposed(g))
 }
@@ -238,6 +230,7 @@ mod fixtures {
             kernel,
             stride,
             padding: 0,
+            direct: true,
         }
     }
 
