@@ -58,6 +58,9 @@ pub struct TrainConfig {
     pub eval_every: u64,
     /// Episodes per evaluation (mean action).
     pub eval_episodes: usize,
+    /// Save each evaluation's first episode as `videos/eval-ENVSTEP.gif` (pixel runs).
+    #[serde(default)]
+    pub eval_video: bool,
     /// Checkpoint every this many environment steps (and at the end).
     pub checkpoint_every: u64,
     /// Compute backend: `flex` (default), `ndarray`, or `wgpu` / `cuda` when built with them.
@@ -119,6 +122,7 @@ impl TrainConfig {
             batch_size: 128,
             eval_every: 20_000,
             eval_episodes: 20,
+            eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
             agent: AgentConfig::simoun_dmc(3, 84),
@@ -155,6 +159,7 @@ impl TrainConfig {
             batch_size: 128,
             eval_every: 20_000,
             eval_episodes: 20,
+            eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
             agent,
@@ -185,6 +190,7 @@ impl TrainConfig {
     pub fn dmc_state(task: &str) -> Result<Self, ConfigError> {
         Ok(Self {
             observation: ObservationMode::State,
+            eval_video: false,
             agent: AgentConfig::state_sac(),
             ..Self::dmc(task)?
         })
@@ -297,6 +303,12 @@ impl TrainConfig {
         } else {
             (self.frame_size, self.frame_size)
         };
+        if self.eval_video && self.observation == ObservationMode::State {
+            return bad(
+                "eval_video",
+                "state runs have no frames to record; set eval_video = false",
+            );
+        }
         if self.variable_weather && self.observation == ObservationMode::State {
             return bad(
                 "variable_weather",

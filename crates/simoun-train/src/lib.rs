@@ -6,6 +6,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod episode_means;
+pub mod eval_video;
 pub mod logs;
 pub mod presets;
 pub mod rng;

@@ -3,6 +3,7 @@
 use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
+use crate::eval_video::EvalVideo;
 use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, cell};
 use crate::rng::TrainRng;
 use anyhow::{Context, Result, bail};
@@ -463,7 +464,13 @@ impl Trainer {
     }
 
     fn evaluate_and_log(&mut self) -> Result<()> {
-        let (mean, std, n) = self.evaluate(self.config.eval_episodes)?;
+        let video = self.config.eval_video.then(|| {
+            self.run_dir
+                .join("videos")
+                .join(format!("eval-{:07}.gif", self.env_step))
+        });
+        let (mean, std, n) =
+            self.evaluate_recording(self.config.eval_episodes, video.as_deref())?;
         self.eval_log.row(&[
             self.env_step.to_string(),
             format!("{mean:.4}"),
@@ -480,12 +487,25 @@ impl Trainer {
     /// Mean and standard deviation of the return of `episodes` evaluation episodes with
     /// the policy's mean action.
     pub fn evaluate(&mut self, episodes: usize) -> Result<(f64, f64, usize)> {
+        self.evaluate_recording(episodes, None)
+    }
+
+    /// [`Self::evaluate`], saving the first episode's frames as a GIF at `video`.
+    fn evaluate_recording(
+        &mut self,
+        episodes: usize,
+        video: Option<&Path>,
+    ) -> Result<(f64, f64, usize)> {
         let mut returns = Vec::with_capacity(episodes);
         for i in 0..episodes {
             let seed = self.config.seed.wrapping_add(EVAL_SEED_OFFSET) + (self.env_step + i as u64);
             let mut obs = self.eval_env.reset(Some(seed))?;
+            let mut frames = (i == 0 && video.is_some()).then(EvalVideo::default);
             let mut ret = 0.0;
             loop {
+                if let (Some(f), Some(p)) = (frames.as_mut(), obs.pixels()) {
+                    f.push(p);
+                }
                 let action = self.agent.act(self.obs_tensor(&obs), true);
                 let step = self.eval_env.step(&action)?;
                 ret += step.reward;
@@ -493,6 +513,16 @@ impl Trainer {
                 if step.terminated || step.truncated {
                     break;
                 }
+            }
+            if let (Some(mut f), Some(path)) = (frames, video) {
+                if let Some(p) = obs.pixels() {
+                    f.push(p);
+                }
+                if let Some(dir) = path.parent() {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                }
+                f.write_gif(path)?;
             }
             returns.push(ret);
         }
