@@ -9,6 +9,7 @@ pub mod episode_means;
 pub mod eval_video;
 pub mod logs;
 pub mod presets;
+pub mod progress;
 pub mod rng;
 pub mod trainer;
 

@@ -5,6 +5,7 @@ use crate::config::{ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
 use crate::eval_video::EvalVideo;
 use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, cell};
+use crate::progress::Progress;
 use crate::rng::TrainRng;
 use anyhow::{Context, Result, bail};
 use burn::tensor::{Device, Tensor};
@@ -122,6 +123,8 @@ pub struct Trainer {
     eval_log: CsvLog,
     /// Stop after this env step (for tests and split runs); `None` runs to the end.
     stop_at: Option<u64>,
+    /// The progress display of the current `run` (`None` outside it: plain lines).
+    progress: Option<Progress>,
 }
 
 impl Trainer {
@@ -153,6 +156,7 @@ impl Trainer {
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,
+            progress: None,
         })
     }
 
@@ -197,6 +201,7 @@ impl Trainer {
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,
+            progress: None,
         })
     }
 
@@ -347,10 +352,7 @@ impl Trainer {
             end,
             self.run_dir.display()
         );
-        let started = Instant::now();
-        let start_step = self.env_step;
-        let mut last_report = Instant::now();
-        let mut updates_since = 0u64;
+        self.progress = Some(Progress::new(self.env_step, end));
         while self.env_step < end {
             if self.env_step >= self.next_eval {
                 self.evaluate_and_log()?;
@@ -382,27 +384,14 @@ impl Trainer {
                 self.env_step += repeat;
                 ret += step.reward;
                 len += 1;
-                if self.env_step >= self.config.init_env_steps {
+                let updated = self.env_step >= self.config.init_env_steps;
+                if updated {
                     let batch = self.sample()?;
                     means.add(&self.agent.update(&batch, self.env_step));
-                    updates_since += 1;
                 }
                 obs = step.observation;
-                if last_report.elapsed().as_secs() >= 10 {
-                    let done = (self.env_step - start_step) as f64;
-                    let rate = done / started.elapsed().as_secs_f64();
-                    let eta = end.saturating_sub(self.env_step) as f64 / rate.max(1e-9);
-                    eprintln!(
-                        "  step {}/{} ({:.1}%) | episode {} | {:.2} updates/s | ETA {}",
-                        self.env_step,
-                        end,
-                        100.0 * self.env_step as f64 / end as f64,
-                        self.episode,
-                        updates_since as f64 / last_report.elapsed().as_secs_f64(),
-                        hms(eta)
-                    );
-                    last_report = Instant::now();
-                    updates_since = 0;
+                if let Some(p) = self.progress.as_mut() {
+                    p.step(self.env_step, self.episode, updated);
                 }
                 // The run ends at `end` env steps exactly, even inside an episode (a
                 // resumed run then starts a new one).
@@ -424,10 +413,13 @@ impl Trainer {
                 updates as f64 / episode_started.elapsed().as_secs_f64()
             ));
             self.train_log.row(&row)?;
-            eprintln!(
+            self.say(&format!(
                 "  episode {} | env step {} | return {ret:.1}",
                 self.episode, self.env_step
-            );
+            ));
+            if let Some(p) = self.progress.as_mut() {
+                p.episode_done(ret);
+            }
             self.episode += 1;
             let crossed = self.env_step / self.config.checkpoint_every
                 > (self.env_step - len * repeat) / self.config.checkpoint_every;
@@ -440,7 +432,18 @@ impl Trainer {
             self.next_eval += self.config.eval_every;
             self.checkpoint()?;
         }
+        if let Some(p) = self.progress.take() {
+            p.finish();
+        }
         Ok(())
+    }
+
+    /// Prints a progress message (through the bar when there is one).
+    fn say(&self, line: &str) {
+        match &self.progress {
+            Some(p) => p.println(line),
+            None => eprintln!("{line}"),
+        }
     }
 
     /// Writes the checkpoint now.
@@ -459,7 +462,7 @@ impl Trainer {
             Replay::Pixels(r) => r.save(path),
             Replay::State(r) => r.save(path),
         })?;
-        eprintln!("  checkpoint at env step {}", self.env_step);
+        self.say(&format!("  checkpoint at env step {}", self.env_step));
         Ok(())
     }
 
@@ -477,10 +480,10 @@ impl Trainer {
             format!("{std:.4}"),
             n.to_string(),
         ])?;
-        eprintln!(
+        self.say(&format!(
             "  eval at env step {}: {mean:.1} +- {std:.1} over {n} episodes",
             self.env_step
-        );
+        ));
         Ok(())
     }
 
@@ -531,9 +534,4 @@ impl Trainer {
         let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
         Ok((mean, std, returns.len()))
     }
-}
-
-fn hms(seconds: f64) -> String {
-    let s = seconds.max(0.0) as u64;
-    format!("{}h{:02}m{:02}s", s / 3600, (s / 60) % 60, s % 60)
 }
