@@ -103,18 +103,15 @@ impl<B: HostRead> Backward<B, 3> for HostStructureBackward {
         });
         let device = d_out.device();
         let (b, d, n, m, c) = (g.batch, g.key_dim, g.queries, g.keys, g.channels);
-        for (node, values, shape) in [
-            (node_q, dq, vec![b, d, n]),
-            (node_k, dk, vec![b, g.key_frames, d, m]),
-            (node_v, dv, vec![b, c, m]),
-        ] {
-            if let Some(node) = node {
-                let t = match shape.len() {
-                    3 => from_host::<B, 3>(values, [shape[0], shape[1], shape[2]], &device),
-                    _ => from_host::<B, 4>(values, [b, g.key_frames, d, m], &device),
-                };
-                grads.register::<B>(node.id, t);
-            }
+        if let Some(node) = node_q {
+            grads.register::<B>(node.id, from_host::<B, 3>(dq, [b, d, n], &device));
+        }
+        if let Some(node) = node_k {
+            let dk = from_host::<B, 4>(dk, [b, g.key_frames, d, m], &device);
+            grads.register::<B>(node.id, dk);
+        }
+        if let Some(node) = node_v {
+            grads.register::<B>(node.id, from_host::<B, 3>(dv, [b, c, m], &device));
         }
     }
 }
