@@ -1,9 +1,14 @@
 //! Checkpoints: everything needed to resume a run, written atomically.
 //!
-//! A checkpoint is a directory `checkpoint/` with `state.bin` (bincode: config, counters,
-//! the trainer's RNG, the agent snapshot) and `replay.bin`. It is written as
+//! A checkpoint is a directory `checkpoint/` with `state.bin` (config, counters, the
+//! trainer's RNG, the agent snapshot) and `replay.bin`. It is written as
 //! `checkpoint.new/`, then swapped in by renames, so a kill at any moment leaves a
 //! complete checkpoint (`checkpoint/`, or `checkpoint.old/` during the swap).
+//!
+//! `state.bin` is a fixed header (magic `SIMOUNCK`, format version, payload length,
+//! CRC-32 of the payload) and a bincode payload. The config travels as TOML text, so a
+//! checkpoint stays readable when later builds add config keys (they take their defaults),
+//! and a truncated or damaged file is named as such instead of decoding into garbage.
 
 use crate::config::TrainConfig;
 use crate::rng::TrainRng;
@@ -12,10 +17,19 @@ use simoun_sac::AgentSnapshot;
 use std::path::{Path, PathBuf};
 
 /// Bumped when the checkpoint layout changes.
-pub const CHECKPOINT_VERSION: u32 = 1;
+///
+/// Format 1 (until December 2026) had no header and stored the config as bincode, which
+/// breaks whenever a config key is added or left out; this build refuses it by name.
+pub const CHECKPOINT_VERSION: u32 = 2;
+
+/// The first bytes of every `state.bin` since format 2.
+const MAGIC: [u8; 8] = *b"SIMOUNCK";
+
+/// Magic, version, payload length, CRC-32.
+const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
 /// The run's state apart from the replay.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TrainState {
     /// Layout version.
     pub version: u32,
@@ -31,6 +45,17 @@ pub struct TrainState {
     pub rng: TrainRng,
     /// The agent.
     pub agent: AgentSnapshot,
+}
+
+/// What the payload holds: the state with its config as TOML text.
+#[derive(Serialize, Deserialize)]
+struct Payload {
+    config_toml: String,
+    env_step: u64,
+    episode: u64,
+    next_eval: u64,
+    rng: TrainRng,
+    agent: AgentSnapshot,
 }
 
 /// A checkpoint could not be written or read.
@@ -87,11 +112,9 @@ pub fn save(
     }
     std::fs::create_dir_all(&new).map_err(io(&new))?;
     let state_path = new.join("state.bin");
-    let bytes = bincode::serde::encode_to_vec(state, bincode::config::standard()).map_err(|e| {
-        CheckpointError::Format {
-            path: state_path.clone(),
-            reason: e.to_string(),
-        }
+    let bytes = encode_state(state).map_err(|reason| CheckpointError::Format {
+        path: state_path.clone(),
+        reason,
     })?;
     std::fs::write(&state_path, bytes).map_err(io(&state_path))?;
     save_replay(&new.join("replay.bin"))?;
@@ -112,21 +135,202 @@ pub fn save(
 pub fn load_state(dir: &Path) -> Result<TrainState, CheckpointError> {
     let path = dir.join("state.bin");
     let bytes = std::fs::read(&path).map_err(io(&path))?;
-    let (state, _): (TrainState, usize) =
-        bincode::serde::decode_from_slice(&bytes, bincode::config::standard()).map_err(|e| {
-            CheckpointError::Format {
-                path: path.clone(),
-                reason: format!("not a simoun checkpoint of version {CHECKPOINT_VERSION} ({e})"),
-            }
-        })?;
-    if state.version != CHECKPOINT_VERSION {
-        return Err(CheckpointError::Format {
-            path,
-            reason: format!(
-                "checkpoint version {} but this build reads {CHECKPOINT_VERSION}",
-                state.version
-            ),
+    decode_state(&bytes).map_err(|reason| CheckpointError::Format { path, reason })
+}
+
+/// The bytes of `state.bin` for `state`.
+pub fn encode_state(state: &TrainState) -> Result<Vec<u8>, String> {
+    let payload = Payload {
+        config_toml: state.config.to_toml(),
+        env_step: state.env_step,
+        episode: state.episode,
+        next_eval: state.next_eval,
+        rng: state.rng.clone(),
+        agent: state.agent.clone(),
+    };
+    let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard())
+        .map_err(|e| e.to_string())?;
+    let mut bytes = Vec::with_capacity(HEADER_LEN + body.len());
+    bytes.extend_from_slice(&MAGIC);
+    bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+    bytes.extend_from_slice(&body);
+    Ok(bytes)
+}
+
+/// Reads `state.bin`'s bytes; the error says what is wrong with them.
+pub fn decode_state(bytes: &[u8]) -> Result<TrainState, String> {
+    if bytes.len() < HEADER_LEN || bytes[..8] != MAGIC {
+        // Format 1 began with bincode's varint 1 and had no magic.
+        return Err(if bytes.first() == Some(&1) {
+            format!(
+                "a checkpoint of format 1, which this build (format {CHECKPOINT_VERSION}) \
+                 cannot read; finish that run with the build that started it"
+            )
+        } else if bytes.len() < HEADER_LEN && MAGIC.starts_with(bytes) {
+            format!("truncated: {} bytes, shorter than the header", bytes.len())
+        } else {
+            "not a simoun checkpoint (no SIMOUNCK header)".to_string()
         });
     }
-    Ok(state)
+    let field = |at: usize, n: usize| &bytes[at..at + n];
+    let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+    if version != CHECKPOINT_VERSION {
+        return Err(format!(
+            "checkpoint format {version}, but this build reads format {CHECKPOINT_VERSION}"
+        ));
+    }
+    let len = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+    let crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
+    let body = &bytes[HEADER_LEN..];
+    if body.len() as u64 != len {
+        return Err(format!(
+            "truncated or padded: the header announces {len} payload bytes, the file holds {}",
+            body.len()
+        ));
+    }
+    if crc32fast::hash(body) != crc {
+        return Err("damaged: the payload's CRC-32 does not match the header's".to_string());
+    }
+    let (payload, used): (Payload, usize) =
+        bincode::serde::decode_from_slice(body, bincode::config::standard())
+            .map_err(|e| format!("payload does not decode ({e})"))?;
+    if used != body.len() {
+        return Err(format!(
+            "payload decodes in {used} of its {} bytes",
+            body.len()
+        ));
+    }
+    let config: TrainConfig = toml::from_str(&payload.config_toml)
+        .map_err(|e| format!("its config does not parse ({e})"))?;
+    Ok(TrainState {
+        version,
+        config,
+        env_step: payload.env_step,
+        episode: payload.episode,
+        next_eval: payload.next_eval,
+        rng: payload.rng,
+        agent: payload.agent,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use simoun_losses::{CuriosityScale, IntrinsicScale};
+
+    /// A pixel run's state: its encoder leaves the interaction's optional keys absent,
+    /// which format 1 could write but not read back.
+    fn pixel_state() -> TrainState {
+        let config = TrainConfig::for_task("cartpole-swingup").unwrap();
+        assert!(
+            config
+                .agent
+                .encoder
+                .as_ref()
+                .unwrap()
+                .interaction_key_dim
+                .is_none(),
+            "the case format 1 lost"
+        );
+        let mut intrinsic = IntrinsicScale::new(1.0, 0.5, CuriosityScale::MaxRatio);
+        intrinsic.extrinsic_max = 0.75;
+        TrainState {
+            version: CHECKPOINT_VERSION,
+            config,
+            env_step: 20_000,
+            episode: 20,
+            next_eval: 30_000,
+            rng: TrainRng::new(7),
+            agent: AgentSnapshot {
+                modules: vec![("critic".into(), (0..200u8).collect())],
+                optimizers: vec![("encoder".into(), vec![9; 40])],
+                intrinsic,
+                updates: 2_375,
+            },
+        }
+    }
+
+    #[test]
+    fn a_pixel_state_round_trips() {
+        let state = pixel_state();
+        let bytes = encode_state(&state).unwrap();
+        assert_eq!(&bytes[..8], b"SIMOUNCK");
+        assert_eq!(decode_state(&bytes).unwrap(), state);
+    }
+
+    #[test]
+    fn a_config_written_without_a_later_key_still_loads() {
+        let state = pixel_state();
+        let toml = state.config.to_toml();
+        let without: String = toml
+            .lines()
+            .filter(|l| !l.starts_with("eval_video"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(without, toml, "the key was present to remove");
+        let payload = Payload {
+            config_toml: without,
+            env_step: 1,
+            episode: 0,
+            next_eval: 0,
+            rng: state.rng.clone(),
+            agent: state.agent.clone(),
+        };
+        let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard()).unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+        bytes.extend_from_slice(&body);
+        let loaded = decode_state(&bytes).unwrap();
+        assert!(!loaded.config.eval_video, "a missing key takes its default");
+        assert_eq!(loaded.config.agent, state.config.agent);
+    }
+
+    #[test]
+    fn damage_anywhere_is_reported_not_decoded() {
+        let bytes = encode_state(&pixel_state()).unwrap();
+        for cut in [
+            0,
+            3,
+            8,
+            HEADER_LEN - 1,
+            HEADER_LEN,
+            HEADER_LEN + 17,
+            bytes.len() - 1,
+        ] {
+            let err = decode_state(&bytes[..cut]).unwrap_err();
+            assert!(
+                err.contains("truncated") || err.contains("not a simoun checkpoint"),
+                "cut at {cut}: {err}"
+            );
+        }
+        for at in (HEADER_LEN..bytes.len()).step_by(97) {
+            let mut flipped = bytes.clone();
+            flipped[at] ^= 0x10;
+            let err = decode_state(&flipped).unwrap_err();
+            assert!(err.contains("CRC-32"), "byte {at}: {err}");
+        }
+        let mut wrong_magic = bytes.clone();
+        wrong_magic[2] ^= 1;
+        assert!(
+            decode_state(&wrong_magic)
+                .unwrap_err()
+                .contains("not a simoun")
+        );
+        let mut future = bytes;
+        future[8] = 3;
+        assert!(decode_state(&future).unwrap_err().contains("format 3"));
+    }
+
+    #[test]
+    fn a_format_one_checkpoint_is_named() {
+        let err = decode_state(&[
+            1, 0, 17, 99, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4,
+        ])
+        .unwrap_err();
+        assert!(err.contains("format 1"), "{err}");
+    }
 }

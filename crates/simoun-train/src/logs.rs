@@ -18,10 +18,10 @@ pub struct CsvLog {
 
 impl CsvLog {
     /// Opens `path` for appending, writing `header` if the file is new. On resume, rows
-    /// after `keep_through` (written after the checkpoint) are dropped first, so a killed
-    /// run never logs a step twice.
-    pub fn open(path: &Path, header: &str, keep_through: Option<u64>) -> std::io::Result<Self> {
-        if let Some(limit) = keep_through
+    /// whose step is not below `keep_below` (written after the checkpoint) are dropped
+    /// first, so a killed run never logs a step twice.
+    pub fn open(path: &Path, header: &str, keep_below: Option<u64>) -> std::io::Result<Self> {
+        if let Some(limit) = keep_below
             && path.exists()
         {
             let kept: Vec<String> = BufReader::new(File::open(path)?)
@@ -35,7 +35,7 @@ impl CsvLog {
                             .split(',')
                             .next()
                             .and_then(|s| s.parse::<u64>().ok())
-                            .is_some_and(|step| step <= limit)
+                            .is_some_and(|step| step < limit)
                 })
                 .map(|(_, l)| l)
                 .collect();

@@ -192,12 +192,19 @@ impl Trainer {
             env_step: state.env_step,
             episode: state.episode,
             next_eval: state.next_eval,
+            // Rows logged after the checkpoint go: episodes that ended after its step, and
+            // evaluations from its pending one on (an evaluation runs after the checkpoint
+            // of the episode that reached its step, so it can share the step).
             train_log: CsvLog::open(
                 &run_dir.join("train.csv"),
                 TRAIN_HEADER,
-                Some(state.env_step),
+                Some(state.env_step + 1),
             )?,
-            eval_log: CsvLog::open(&run_dir.join("eval.csv"), EVAL_HEADER, Some(state.env_step))?,
+            eval_log: CsvLog::open(
+                &run_dir.join("eval.csv"),
+                EVAL_HEADER,
+                Some(state.next_eval),
+            )?,
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,

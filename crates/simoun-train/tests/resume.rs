@@ -122,3 +122,49 @@ fn a_run_dir_with_a_checkpoint_is_not_overwritten() {
     assert!(err.contains("--resume"), "{err}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The checkpoint of the episode that reaches an evaluation step is written before that
+/// evaluation runs; a run killed between the two has logged an evaluation its checkpoint
+/// does not know, and the resumed run, which evaluates again, must not log the step twice.
+#[test]
+fn an_evaluation_after_the_last_checkpoint_is_not_logged_twice() {
+    let dir = std::env::temp_dir().join(format!("simoun-evalrow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = simoun_train::TrainConfig::dmc_state("cartpole-swingup")
+        .unwrap()
+        .with_overrides(&[
+            "total_env_steps=4000".into(),
+            "init_env_steps=4000".into(),
+            "eval_every=2000".into(),
+            "checkpoint_every=1000".into(),
+            "eval_episodes=1".into(),
+            "agent.hidden_dim=16".into(),
+        ])
+        .unwrap();
+    let mut first = Trainer::new(config, &dir).unwrap();
+    first.stop_at(2000);
+    first.run().unwrap();
+    drop(first);
+    let ck = load_state(&locate(&dir).unwrap()).unwrap();
+    assert_eq!(
+        (ck.env_step, ck.next_eval),
+        (2000, 2000),
+        "the eval is pending"
+    );
+    // What the killed run had logged: the pending evaluation.
+    let eval = dir.join("eval.csv");
+    let mut text = std::fs::read_to_string(&eval).unwrap();
+    text.push_str("2000,1.0,0.0,1\n");
+    std::fs::write(&eval, text).unwrap();
+
+    let mut resumed = Trainer::resume(&dir).unwrap();
+    resumed.run().unwrap();
+    assert_eq!(steps(&eval), vec![0, 2000, 4000]);
+    assert!(
+        !std::fs::read_to_string(&eval)
+            .unwrap()
+            .contains("2000,1.0,0.0,1"),
+        "the killed run's row was replaced by the resumed run's"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
