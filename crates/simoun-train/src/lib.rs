@@ -7,10 +7,12 @@ pub mod checkpoint;
 pub mod config;
 pub mod episode_means;
 pub mod eval_video;
+pub mod evaluation;
 pub mod logs;
 pub mod presets;
 pub mod progress;
 pub mod rng;
+pub mod tensorboard;
 pub mod trainer;
 
 pub use config::{ConfigError, ObservationMode, TrainConfig};

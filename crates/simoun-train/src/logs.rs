@@ -7,6 +7,18 @@ use std::path::{Path, PathBuf};
 
 /// Header of `train.csv`.
 pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s";
+/// TensorBoard tags of `train.csv`'s update statistics (its columns 5-12, the order of
+/// `EpisodeMeans::means`).
+pub const TRAIN_STAT_TAGS: [&str; 8] = [
+    "train/critic_loss",
+    "train/actor_loss",
+    "train/transition_loss",
+    "train/contrastive_loss",
+    "train/reward_loss",
+    "train/alpha",
+    "train/beta",
+    "train/intrinsic_reward",
+];
 /// Header of `eval.csv`.
 pub const EVAL_HEADER: &str = "env_step,mean_return,std_return,episodes";
 
@@ -69,4 +81,16 @@ impl CsvLog {
 /// A float for a CSV cell; empty when absent.
 pub fn cell(v: Option<f32>) -> String {
     v.map(|x| format!("{x:.6}")).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tensorboard_tags_name_the_csv_columns() {
+        let columns: Vec<&str> = TRAIN_HEADER.split(',').skip(4).take(8).collect();
+        let tags: Vec<&str> = TRAIN_STAT_TAGS.iter().map(|t| &t[6..]).collect();
+        assert_eq!(columns, tags);
+    }
 }

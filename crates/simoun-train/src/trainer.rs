@@ -3,12 +3,13 @@
 use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
-use crate::eval_video::EvalVideo;
-use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, cell};
+use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
+use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
 use crate::progress::Progress;
 use crate::rng::TrainRng;
+use crate::tensorboard::EventLog;
 use anyhow::{Context, Result, bail};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
 use simoun_envs::gym::DrivingEnv;
@@ -18,9 +19,6 @@ use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Offset of evaluation seeds, so evaluation episodes never replay training ones.
-const EVAL_SEED_OFFSET: u64 = 1_000_000;
 
 /// The replay of either observation kind.
 enum Replay {
@@ -121,6 +119,8 @@ pub struct Trainer {
     next_eval: u64,
     train_log: CsvLog,
     eval_log: CsvLog,
+    /// TensorBoard's copy of both logs.
+    events: EventLog,
     /// Stop after this env step (for tests and split runs); `None` runs to the end.
     stop_at: Option<u64>,
     /// The progress display of the current `run` (`None` outside it: plain lines).
@@ -152,6 +152,7 @@ impl Trainer {
             episode: 0,
             next_eval: 0,
             train_log: CsvLog::open(&run_dir.join("train.csv"), TRAIN_HEADER, None)?,
+            events: EventLog::create(run_dir, None)?,
             eval_log: CsvLog::open(&run_dir.join("eval.csv"), EVAL_HEADER, None)?,
             run_dir: run_dir.to_path_buf(),
             config,
@@ -205,6 +206,8 @@ impl Trainer {
                 EVAL_HEADER,
                 Some(state.next_eval),
             )?,
+            // TensorBoard drops the killed process's events from the same step on.
+            events: EventLog::create(run_dir, Some(state.env_step + 1))?,
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,
@@ -213,7 +216,7 @@ impl Trainer {
     }
 
     /// The training env and a fresh agent sized for it, on the config's device.
-    fn env_and_agent(config: &TrainConfig) -> Result<(Box<dyn Env>, Agent, Device)> {
+    pub(crate) fn env_and_agent(config: &TrainConfig) -> Result<(Box<dyn Env>, Agent, Device)> {
         let env = make_env(config)?;
         let (state_dim, action_dim) = dims(env.as_ref());
         let device = device(&config.backend)?;
@@ -283,15 +286,6 @@ impl Trainer {
         match &self.replay {
             Replay::Pixels(r) => r.total_frames(),
             Replay::State(r) => r.total_frames(),
-        }
-    }
-
-    fn obs_tensor(&self, obs: &Observation) -> Tensor<5> {
-        match obs {
-            Observation::Pixels(p) => self
-                .agent
-                .obs_tensor_pixels(&p.data, [1, p.frames, 3, p.height, p.width]),
-            Observation::State(s) => self.agent.obs_tensor_state(s),
         }
     }
 
@@ -365,9 +359,9 @@ impl Trainer {
                 self.evaluate_and_log()?;
                 self.next_eval += self.config.eval_every;
             }
-            let mut obs = self.env.reset(Some(
-                self.config.seed.wrapping_mul(1_000_003) + self.episode,
-            ))?;
+            let mut obs = self
+                .env
+                .reset(Some(training_seed(self.config.seed, self.episode)))?;
             self.store_first(&obs)?;
             let (mut ret, mut len) = (0.0f64, 0u64);
             let episode_started = Instant::now();
@@ -379,7 +373,7 @@ impl Trainer {
                         .map(|_| self.rng.random_range(-1.0f32..=1.0))
                         .collect()
                 } else {
-                    self.agent.act(self.obs_tensor(&obs), false)
+                    self.agent.act(obs_tensor(&self.agent, &obs), false)
                 };
                 let step = self.env.step(&action)?;
                 self.store(
@@ -414,12 +408,24 @@ impl Trainer {
                 len.to_string(),
             ];
             // The episode's means over its updates (empty before learning starts).
+            let seconds = episode_started.elapsed().as_secs_f64();
+            let updates_per_s = updates as f64 / seconds;
             row.extend(means.means().map(cell));
-            row.push(format!(
-                "{:.3}",
-                updates as f64 / episode_started.elapsed().as_secs_f64()
-            ));
+            row.push(format!("{updates_per_s:.3}"));
             self.train_log.row(&row)?;
+            let mut scalars = vec![("train/episode_return", ret as f32)];
+            scalars.extend(
+                TRAIN_STAT_TAGS
+                    .iter()
+                    .zip(means.means())
+                    .filter_map(|(&tag, v)| v.map(|v| (tag, v))),
+            );
+            scalars.push(("train/updates_per_s", updates_per_s as f32));
+            scalars.push((
+                "train/env_steps_per_s",
+                (len * repeat) as f64 as f32 / seconds as f32,
+            ));
+            self.events.scalars(self.env_step, &scalars)?;
             self.say(&format!(
                 "  episode {} | env step {} | return {ret:.1}",
                 self.episode, self.env_step
@@ -479,66 +485,27 @@ impl Trainer {
                 .join("videos")
                 .join(format!("eval-{:07}.gif", self.env_step))
         });
-        let (mean, std, n) =
-            self.evaluate_recording(self.config.eval_episodes, video.as_deref())?;
+        let seeds = (0..self.config.eval_episodes)
+            .map(|i| evaluation_seed(self.config.seed, self.env_step, i));
+        let outcome = run_episodes(self.eval_env.as_mut(), &self.agent, seeds, video.as_deref())?;
+        let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
         self.eval_log.row(&[
             self.env_step.to_string(),
             format!("{mean:.4}"),
             format!("{std:.4}"),
             n.to_string(),
         ])?;
+        self.events.scalars(
+            self.env_step,
+            &[
+                ("eval/mean_return", mean as f32),
+                ("eval/std_return", std as f32),
+            ],
+        )?;
         self.say(&format!(
             "  eval at env step {}: {mean:.1} +- {std:.1} over {n} episodes",
             self.env_step
         ));
         Ok(())
-    }
-
-    /// Mean and standard deviation of the return of `episodes` evaluation episodes with
-    /// the policy's mean action.
-    pub fn evaluate(&mut self, episodes: usize) -> Result<(f64, f64, usize)> {
-        self.evaluate_recording(episodes, None)
-    }
-
-    /// [`Self::evaluate`], saving the first episode's frames as a GIF at `video`.
-    fn evaluate_recording(
-        &mut self,
-        episodes: usize,
-        video: Option<&Path>,
-    ) -> Result<(f64, f64, usize)> {
-        let mut returns = Vec::with_capacity(episodes);
-        for i in 0..episodes {
-            let seed = self.config.seed.wrapping_add(EVAL_SEED_OFFSET) + (self.env_step + i as u64);
-            let mut obs = self.eval_env.reset(Some(seed))?;
-            let mut frames = (i == 0 && video.is_some()).then(EvalVideo::default);
-            let mut ret = 0.0;
-            loop {
-                if let (Some(f), Some(p)) = (frames.as_mut(), obs.pixels()) {
-                    f.push(p);
-                }
-                let action = self.agent.act(self.obs_tensor(&obs), true);
-                let step = self.eval_env.step(&action)?;
-                ret += step.reward;
-                obs = step.observation;
-                if step.terminated || step.truncated {
-                    break;
-                }
-            }
-            if let (Some(mut f), Some(path)) = (frames, video) {
-                if let Some(p) = obs.pixels() {
-                    f.push(p);
-                }
-                if let Some(dir) = path.parent() {
-                    std::fs::create_dir_all(dir)
-                        .with_context(|| format!("creating {}", dir.display()))?;
-                }
-                f.write_gif(path)?;
-            }
-            returns.push(ret);
-        }
-        let n = returns.len().max(1) as f64;
-        let mean = returns.iter().sum::<f64>() / n;
-        let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
-        Ok((mean, std, returns.len()))
     }
 }

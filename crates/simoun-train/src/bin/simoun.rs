@@ -6,9 +6,10 @@ use simoun_nn::InteractionKind;
 use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
 };
+use simoun_train::evaluation::evaluate_checkpoint;
 use simoun_train::trainer::available_backends;
 use simoun_train::{TrainConfig, Trainer};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Simoun (ICCV 2023) on DMControl and driving: train, evaluate, benchmark.
 #[derive(Parser, Debug)]
@@ -98,11 +99,16 @@ struct TrainArgs {
 
 #[derive(Args, Debug)]
 struct EvalArgs {
-    /// The run directory.
+    /// The run directory (read only: its checkpoint's weights are evaluated, nothing in
+    /// it is written, and training may go on meanwhile).
     run_dir: PathBuf,
     /// Evaluation episodes.
-    #[arg(long, default_value_t = 20)]
-    episodes: usize,
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+    episodes: u64,
+    /// Also write the result as CSV (`env_step,mean_return,std_return,episodes` and one
+    /// row) to this file, which must be outside the run directory.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -259,13 +265,35 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    let mut trainer = Trainer::resume(&args.run_dir)?;
-    let (mean, std, n) = trainer.evaluate(args.episodes)?;
+    if let Some(out) = &args.out {
+        let run = std::fs::canonicalize(&args.run_dir)
+            .with_context(|| format!("{}", args.run_dir.display()))?;
+        let parent = out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        if std::fs::canonicalize(parent).is_ok_and(|p| p.starts_with(&run)) {
+            bail!(
+                "--out {}: inside the run directory, which eval never writes",
+                out.display()
+            );
+        }
+    }
+    let (outcome, env_step) = evaluate_checkpoint(&args.run_dir, args.episodes as usize)?;
+    let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
     println!(
-        "eval {} at env step {}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
+        "eval {} at env step {env_step}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
         args.run_dir.display(),
-        trainer.env_step()
     );
+    if let Some(out) = &args.out {
+        std::fs::write(
+            out,
+            format!(
+                "env_step,mean_return,std_return,episodes\n{env_step},{mean:.4},{std:.4},{n}\n"
+            ),
+        )
+        .with_context(|| format!("writing {}", out.display()))?;
+    }
     Ok(())
 }
 

@@ -1,0 +1,164 @@
+//! Evaluation: episodes with the policy's mean action on seeds of their own, and the
+//! read-only evaluation of a run's checkpoint behind `simoun eval`.
+
+use crate::checkpoint;
+use crate::eval_video::EvalVideo;
+use crate::trainer::Trainer;
+use anyhow::{Context, Result, bail};
+use burn::tensor::Tensor;
+use simoun_envs::{Env, Observation};
+use simoun_sac::Agent;
+use std::path::Path;
+
+/// Set in every evaluation episode's seed and clear in every training episode's, so the
+/// two streams never share an episode.
+const EVALUATION_BIT: u64 = 1 << 63;
+
+/// The env seed of training episode `episode` of a run seeded `run_seed`.
+pub fn training_seed(run_seed: u64, episode: u64) -> u64 {
+    run_seed.wrapping_mul(1_000_003).wrapping_add(episode) & !EVALUATION_BIT
+}
+
+/// The env seed of the `i`-th episode of the evaluation at `env_step`.
+pub fn evaluation_seed(run_seed: u64, env_step: u64, i: usize) -> u64 {
+    run_seed
+        .wrapping_add(1_000_000)
+        .wrapping_add(env_step)
+        .wrapping_add(i as u64)
+        | EVALUATION_BIT
+}
+
+/// Returns of an evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalOutcome {
+    /// Each episode's return, in order.
+    pub returns: Vec<f64>,
+}
+
+impl EvalOutcome {
+    /// Mean return.
+    pub fn mean(&self) -> f64 {
+        self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+
+    /// Population standard deviation of the returns.
+    pub fn std(&self) -> f64 {
+        let mean = self.mean();
+        let n = self.returns.len().max(1) as f64;
+        (self.returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt()
+    }
+}
+
+/// The agent's input tensor for one observation.
+pub fn obs_tensor(agent: &Agent, obs: &Observation) -> Tensor<5> {
+    match obs {
+        Observation::Pixels(p) => {
+            agent.obs_tensor_pixels(&p.data, [1, p.frames, 3, p.height, p.width])
+        }
+        Observation::State(s) => agent.obs_tensor_state(s),
+    }
+}
+
+/// Runs one episode per seed with the mean action; the first episode's frames go to
+/// `video` as a GIF when given.
+pub fn run_episodes(
+    env: &mut dyn Env,
+    agent: &Agent,
+    seeds: impl IntoIterator<Item = u64>,
+    video: Option<&Path>,
+) -> Result<EvalOutcome> {
+    let mut returns = Vec::new();
+    for (i, seed) in seeds.into_iter().enumerate() {
+        let mut obs = env.reset(Some(seed))?;
+        let mut frames = (i == 0 && video.is_some()).then(EvalVideo::default);
+        let mut ret = 0.0;
+        loop {
+            if let (Some(f), Some(p)) = (frames.as_mut(), obs.pixels()) {
+                f.push(p);
+            }
+            let action = agent.act(obs_tensor(agent, &obs), true);
+            let step = env.step(&action)?;
+            ret += step.reward;
+            obs = step.observation;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        if let (Some(mut f), Some(path)) = (frames, video) {
+            if let Some(p) = obs.pixels() {
+                f.push(p);
+            }
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            f.write_gif(path)?;
+        }
+        returns.push(ret);
+    }
+    Ok(EvalOutcome { returns })
+}
+
+/// Evaluates the weights of `run_dir`'s last checkpoint for `episodes` episodes, reading
+/// its `state.bin` only: the replay is not loaded and nothing in the run directory is
+/// written, so it can run beside the training process. Returns the outcome and the
+/// checkpoint's env step.
+pub fn evaluate_checkpoint(run_dir: &Path, episodes: usize) -> Result<(EvalOutcome, u64)> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    // The trainer may swap a new checkpoint in while we read: look again then.
+    let mut last_error = None;
+    let mut state = None;
+    for _ in 0..3 {
+        let dir = checkpoint::locate(run_dir)
+            .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
+        match checkpoint::load_state(&dir) {
+            Ok(s) => {
+                state = Some(s);
+                break;
+            }
+            Err(checkpoint::CheckpointError::Io { path, source })
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                last_error = Some(format!("{}: {source}", path.display()));
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let Some(state) = state else {
+        bail!(
+            "the checkpoint kept moving while it was read ({})",
+            last_error.unwrap_or_default()
+        );
+    };
+    let (mut env, mut agent, _) = Trainer::env_and_agent(&state.config)?;
+    agent.restore(&state.agent)?;
+    let seeds = (0..episodes).map(|i| evaluation_seed(state.config.seed, state.env_step, i));
+    Ok((
+        run_episodes(env.as_mut(), &agent, seeds, None)?,
+        state.env_step,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn evaluation_never_replays_a_training_episode() {
+        for run_seed in [0, 1, 2, 7, 42, 1_000_003, u64::MAX] {
+            let training: HashSet<u64> = (0..2_000).map(|e| training_seed(run_seed, e)).collect();
+            for env_step in (0..2_000_000).step_by(10_000) {
+                for i in 0..30 {
+                    let s = evaluation_seed(run_seed, env_step, i);
+                    assert!(!training.contains(&s), "seed {run_seed}: {s} in both");
+                }
+            }
+        }
+        // The pair that overlapped before: seed 1's eval at step 2, episode 0 and its
+        // training episode 0 (1,000,003).
+        assert_ne!(evaluation_seed(1, 2, 0), training_seed(1, 0));
+    }
+}
