@@ -3,6 +3,7 @@
 //! xtask links nothing native, so it builds on a machine that has never seen MuJoCo; it
 //! prepares `.venv` and `.deps/mujoco` and only then builds the crates that link them.
 
+mod plot;
 mod setup;
 
 use anyhow::Result;
@@ -35,6 +36,8 @@ enum XCommand {
     /// Setup, then run benchmarks (`cargo xtask bench --help`; docs/performance.md).
     #[command(disable_help_flag = true)]
     Bench(PassThrough),
+    /// Learning curves (SVG) and a per-seed summary from runs' eval.csv (no setup needed).
+    Plot(plot::PlotArgs),
 }
 
 /// Arguments handed on unchanged (`--help` included, so the command behind answers it).
@@ -46,6 +49,9 @@ struct PassThrough {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    if let XCommand::Plot(args) = &cli.command {
+        return plot::run(args);
+    }
     let layout = setup::Layout::discover()?;
     setup::ensure(&layout)?;
     let (command, rest) = match cli.command {
@@ -61,6 +67,7 @@ fn main() -> Result<()> {
         XCommand::Train(p) => ("train", p.args),
         XCommand::Eval(p) => ("eval", p.args),
         XCommand::Bench(p) => ("bench", p.args),
+        XCommand::Plot(_) => unreachable!("handled before setup"),
     };
     setup::run(
         Command::new(cargo())
