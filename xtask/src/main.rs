@@ -73,8 +73,9 @@ fn main() -> Result<()> {
         Command::new(cargo())
             .current_dir(&layout.root)
             .args([
+                // Not quiet: the first build takes many minutes, and its progress (or the
+                // lack of any `Compiling` line after `cargo xtask test`) should show.
                 "run",
-                "--quiet",
                 "--release",
                 "-p",
                 "simoun-train",
