@@ -38,15 +38,30 @@ impl ConvTrunkConfig {
         }
     }
 
-    /// Output height and width for an input of `h x w`.
-    pub fn output_size(&self, h: usize, w: usize) -> (usize, usize) {
-        let layer = |n: usize, s: usize| (n - 3) / s + 1;
-        let (mut h, mut w) = (layer(h, 2), layer(w, 2));
+    /// Output height and width for an input of `h x w`; `None` when the frames are too
+    /// small for the four 3x3 layers at these strides (or a stride is 0), which a config
+    /// check should report before a trunk is built.
+    pub fn checked_output_size(&self, h: usize, w: usize) -> Option<(usize, usize)> {
+        let layer = |n: usize, s: usize| (n >= 3 && s > 0).then(|| (n - 3) / s + 1);
+        let (mut h, mut w) = (layer(h, 2)?, layer(w, 2)?);
         for _ in 0..3 {
-            h = layer(h, self.later_stride);
-            w = layer(w, self.later_stride);
+            h = layer(h, self.later_stride)?;
+            w = layer(w, self.later_stride)?;
         }
-        (h, w)
+        Some((h, w))
+    }
+
+    /// Output height and width for an input of `h x w`.
+    ///
+    /// # Panics
+    /// If [`Self::checked_output_size`] is `None`.
+    pub fn output_size(&self, h: usize, w: usize) -> (usize, usize) {
+        self.checked_output_size(h, w).unwrap_or_else(|| {
+            panic!(
+                "{h}x{w} frames are too small for the trunk at later stride {}",
+                self.later_stride
+            )
+        })
     }
 }
 

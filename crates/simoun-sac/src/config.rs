@@ -243,6 +243,45 @@ impl AgentConfig {
                 return err(field, "must be a positive number");
             }
         }
+        for (field, v) in [
+            ("hidden_dim", self.hidden_dim),
+            ("aux_hidden_dim", self.aux_hidden_dim),
+        ] {
+            if v == 0 {
+                return err(field, "must be at least 1");
+            }
+        }
+        if !(self.curiosity_c > 0.0 && self.curiosity_c.is_finite()) {
+            return err("curiosity_c", "must be a positive number");
+        }
+        if !(self.curiosity_lambda >= 0.0 && self.curiosity_lambda.is_finite()) {
+            return err("curiosity_lambda", "must be a non-negative number");
+        }
+        for (field, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("alpha_beta1", self.alpha_beta1),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return err(field, "must be in [0, 1)");
+            }
+        }
+        if self.encoder.is_none() {
+            // State SAC has no features for these: refuse them instead of dropping them.
+            let on = [
+                ("losses.transition", self.losses.transition),
+                ("losses.contrastive", self.losses.contrastive),
+                ("losses.reward", self.losses.reward),
+                ("augmentation", self.augmentation != Augmentation::None),
+                ("curiosity", self.curiosity != CuriosityKind::None),
+            ];
+            if let Some((field, _)) = on.iter().find(|(_, on)| *on) {
+                return err(
+                    field,
+                    "needs the pixel encoder; a state run (no `encoder`) is plain SAC, so \
+                     turn it off",
+                );
+            }
+        }
         if self.actor_update_every == 0 || self.target_update_every == 0 {
             return err(
                 "actor_update_every/target_update_every",
@@ -255,6 +294,24 @@ impl AgentConfig {
             }
             if e.height < 16 || e.width < 16 {
                 return err("encoder.height/width", "frames must be at least 16x16");
+            }
+            if e.later_stride == 0 {
+                return err("encoder.later_stride", "must be at least 1");
+            }
+            let trunk = simoun_nn::ConvTrunkConfig::new(3).with_later_stride(e.later_stride);
+            if trunk.checked_output_size(e.height, e.width).is_none() {
+                return err(
+                    "encoder.later_stride",
+                    &format!(
+                        "{}x{} frames leave no positions after the trunk at stride {} (a 3x3 \
+                         stride-2 layer, then three 3x3 layers at this stride); use 1 or \
+                         larger frames",
+                        e.height, e.width, e.later_stride
+                    ),
+                );
+            }
+            if e.feature_dim == 0 {
+                return err("encoder.feature_dim", "must be at least 1");
             }
             if e.interaction_key_dim == Some(0) {
                 return err("encoder.interaction_key_dim", "must be at least 1");

@@ -273,11 +273,24 @@ impl TrainConfig {
                 reason: format!("{e}, {DRIVING}"),
             })?;
         }
+        if self.observation == ObservationMode::State && self.is_driving() {
+            return bad("observation", "the driving task observes pixels only");
+        }
+        if self.observation == ObservationMode::State && self.agent.encoder.is_some() {
+            return bad(
+                "observation",
+                "`state` with a pixel agent (it has [agent.encoder]); start from the state \
+                 preset with --observation state instead of setting observation",
+            );
+        }
         if self.batch_size == 0 {
             return bad("batch_size", "must be at least 1");
         }
         if self.action_repeat == 0 {
             return bad("action_repeat", "must be at least 1");
+        }
+        if self.frame_size < 16 {
+            return bad("frame_size", "frames must be at least 16x16");
         }
         if self.frame_size > self.render_size {
             return bad("frame_size", "must not exceed render_size");
@@ -285,6 +298,16 @@ impl TrainConfig {
         if self.eval_every == 0 || self.checkpoint_every == 0 {
             return bad("eval_every/checkpoint_every", "must be at least 1");
         }
+        if self.eval_episodes == 0 {
+            return bad("eval_episodes", "must be at least 1");
+        }
+        if self.replay_capacity == 0 {
+            return bad("replay_capacity", "must be at least 1");
+        }
+        if self.total_env_steps == 0 {
+            return bad("total_env_steps", "must be at least 1");
+        }
+        self.validate_driving()?;
         let backends = crate::trainer::available_backends();
         if !backends.contains(&self.backend.as_str()) {
             return bad(
@@ -331,6 +354,55 @@ impl TrainConfig {
             key: format!("agent.{}", e.field),
             reason: e.reason,
         })
+    }
+}
+
+impl TrainConfig {
+    /// The `[driving]` table's ranges (checked for every task, so that a bad value never
+    /// waits in a config until someone runs the driving task with it).
+    fn validate_driving(&self) -> Result<(), ConfigError> {
+        let d = &self.driving;
+        let bad = |key: &str, reason: &str| {
+            Err(ConfigError::Invalid {
+                key: format!("driving.{key}"),
+                reason: reason.into(),
+            })
+        };
+        if d.env_id.trim().is_empty() {
+            return bad("env_id", "must name a highway-env environment");
+        }
+        for (key, v) in [
+            ("lanes", d.lanes),
+            ("episode_steps", d.episode_steps),
+            ("policy_frequency", d.policy_frequency),
+        ] {
+            if v == 0 {
+                return bad(key, "must be at least 1");
+            }
+        }
+        if d.simulation_frequency < d.policy_frequency {
+            return bad(
+                "simulation_frequency",
+                "must be at least policy_frequency (one physics step per env step)",
+            );
+        }
+        if d.height < 16 || d.width < 16 {
+            return bad("height/width", "frames must be at least 16x16");
+        }
+        for (key, v) in [("scaling", d.scaling), ("vehicle_mass", d.vehicle_mass)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(key, "must be a positive number");
+            }
+        }
+        for (key, v) in [
+            ("collision_weight", d.collision_weight),
+            ("steer_weight", d.steer_weight),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(key, "must be a non-negative number");
+            }
+        }
+        Ok(())
     }
 }
 
