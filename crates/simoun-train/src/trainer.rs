@@ -18,6 +18,8 @@ use simoun_envs::{Env, Observation};
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// The replay of either observation kind.
@@ -123,6 +125,8 @@ pub struct Trainer {
     events: EventLog,
     /// Stop after this env step (for tests and split runs); `None` runs to the end.
     stop_at: Option<u64>,
+    /// Set (by a signal handler) to stop at the next env step with a checkpoint.
+    interrupt: Option<Arc<AtomicBool>>,
     /// The progress display of the current `run` (`None` outside it: plain lines).
     progress: Option<Progress>,
 }
@@ -157,6 +161,7 @@ impl Trainer {
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,
+            interrupt: None,
             progress: None,
         })
     }
@@ -211,6 +216,7 @@ impl Trainer {
             run_dir: run_dir.to_path_buf(),
             config,
             stop_at: None,
+            interrupt: None,
             progress: None,
         })
     }
@@ -259,6 +265,29 @@ impl Trainer {
     /// Stops the run after this many env steps (a checkpoint is written there).
     pub fn stop_at(&mut self, env_step: u64) {
         self.stop_at = Some(env_step);
+    }
+
+    /// Stops the run, with a checkpoint, after the env step during which `flag` becomes
+    /// true (the binary sets it on SIGTERM and SIGINT).
+    pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
+        self.interrupt = Some(flag);
+    }
+
+    /// Whether a stop was asked for.
+    fn interrupted(&self) -> bool {
+        self.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// Whether the last `run` ended on a stop request rather than at its end step.
+    pub fn was_interrupted(&self) -> bool {
+        self.interrupted()
+    }
+
+    /// The run directory.
+    pub fn run_dir(&self) -> &Path {
+        &self.run_dir
     }
 
     /// Environment steps done.
@@ -354,7 +383,7 @@ impl Trainer {
             self.run_dir.display()
         );
         self.progress = Some(Progress::new(self.env_step, end));
-        while self.env_step < end {
+        while self.env_step < end && !self.interrupted() {
             if self.env_step >= self.next_eval {
                 self.evaluate_and_log()?;
                 self.next_eval += self.config.eval_every;
@@ -396,7 +425,7 @@ impl Trainer {
                 }
                 // The run ends at `end` env steps exactly, even inside an episode (a
                 // resumed run then starts a new one).
-                if step.terminated || step.truncated || self.env_step >= end {
+                if step.terminated || step.truncated || self.env_step >= end || self.interrupted() {
                     break;
                 }
             }
@@ -439,6 +468,9 @@ impl Trainer {
             if crossed || self.env_step >= end {
                 self.checkpoint()?;
             }
+        }
+        if self.interrupted() {
+            self.checkpoint()?;
         }
         if self.env_step >= total && self.next_eval <= self.env_step {
             self.evaluate_and_log()?;

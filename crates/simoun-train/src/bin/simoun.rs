@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use signal_hook::consts::{SIGINT, SIGTERM};
 use simoun_nn::InteractionKind;
 use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
@@ -10,6 +11,8 @@ use simoun_train::evaluation::evaluate_checkpoint;
 use simoun_train::trainer::available_backends;
 use simoun_train::{TrainConfig, Trainer};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// Simoun (ICCV 2023) on DMControl and driving: train, evaluate, benchmark.
 #[derive(Parser, Debug)]
@@ -261,7 +264,26 @@ fn train(args: TrainArgs) -> Result<()> {
     if let Some(step) = args.stop_at {
         trainer.stop_at(step);
     }
-    trainer.run()
+    // SIGTERM (Slurm preemption, `kill`) and SIGINT (Ctrl-C): finish the env step, write a
+    // checkpoint, exit 0. A second SIGINT exits at once (code 130), losing only what
+    // came after the last checkpoint.
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [SIGTERM, SIGINT] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))
+            .context("installing the signal handlers")?;
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing the signal handlers")?;
+    }
+    trainer.stop_when(stop);
+    trainer.run()?;
+    if trainer.was_interrupted() {
+        eprintln!(
+            "stopped by a signal at env step {} with a checkpoint; continue with: simoun train --resume {}",
+            trainer.env_step(),
+            trainer.run_dir().display()
+        );
+    }
+    Ok(())
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
