@@ -11,7 +11,7 @@ pub mod soft_update;
 pub mod temperature;
 
 pub use adam::{FusedAdam, Moments};
-pub use agent::{Agent, AgentSnapshot, BatchTensors, SnapshotError, UpdateStats};
+pub use agent::{Agent, AgentSnapshot, BatchTensors, NonFiniteLoss, SnapshotError, UpdateStats};
 pub use config::{AgentConfig, ConfigError, EncoderSettings, LossSwitches};
 pub use soft_update::soft_update;
 pub use temperature::Temperature;

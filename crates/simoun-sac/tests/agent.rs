@@ -63,7 +63,7 @@ fn state_sac_finds_the_best_action_of_a_bandit() {
         let action: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
         let reward: Vec<f32> = action.iter().map(|a| 1.0 - (a - 0.5).abs() * 2.0).collect();
         let batch = agent.state_batch(&common::states(&obs, &obs, &action, &reward, &vec![0.0; b]));
-        let stats = agent.update(&batch, step);
+        let stats = agent.update(&batch, step).expect("finite losses");
         assert!(stats.critic_loss.is_finite());
     }
     let a = agent.act(agent.obs_tensor_state(&[0.2, -0.3]), true)[0];
@@ -92,7 +92,7 @@ fn simoun_update_runs_and_trains_beta_alpha_and_every_loss() {
             &common::pixels(&obs, &next, &action, &[1.0; 4], &[1.0; 4], shape),
             [shape[3], shape[4]],
         );
-        let stats = agent.update(&batch, step);
+        let stats = agent.update(&batch, step).expect("finite losses");
         assert!(stats.critic_loss.is_finite());
         assert!(
             stats.transition_loss.is_some()
@@ -170,7 +170,7 @@ fn every_curiosity_kind_adds_a_bonus_and_none_adds_nothing() {
             &common::pixels(&obs, &next, &[0.1, -0.2], &[1.0; 2], &[1.0; 2], shape),
             [shape[3], shape[4]],
         );
-        let stats = agent.update(&batch, 0);
+        let stats = agent.update(&batch, 0).expect("finite losses");
         assert_eq!(
             stats.intrinsic_reward.is_some(),
             kind != CuriosityKind::None,
@@ -227,7 +227,7 @@ fn augmented_views_reach_only_l_con_at_a_nonzero_beta() {
         }
         let mut agent = Agent::new(config, 0, 2, &device, 0).unwrap();
         let batch = batch_with_views(&device, shape, [&obs, &next, query, key], &action);
-        agent.update(&batch, 0)
+        agent.update(&batch, 0).expect("finite losses")
     };
     let a = run(&views[0], &views[1]);
     let b = run(&views[2], &views[3]);
@@ -271,7 +271,7 @@ fn l_pi_leaves_the_encoder_alone_and_each_auxiliary_loss_moves_it() {
         let mut agent = Agent::new(config, 0, 2, &device, 0).unwrap();
         for (step, [o, x, q, k]) in batches.iter().enumerate() {
             let batch = batch_with_views(&device, shape, [o, x, q, k], &action);
-            agent.update(&batch, step as u64);
+            agent.update(&batch, step as u64).expect("finite losses");
         }
         params(agent.encoder().expect("a pixel encoder"))
     };

@@ -42,7 +42,7 @@ fn run(device: Device, conv: ConvImplementation) -> (Vec<UpdateStats>, Vec<f32>)
             &common::pixels(&obs, &next, &action, &reward, &[1.0; 4], shape),
             [shape[3], shape[4]],
         );
-        stats.push(agent.update(&batch, step));
+        stats.push(agent.update(&batch, step).expect("finite losses"));
     }
     let frame: Vec<u8> = (0..k * 3 * SIZE * SIZE).map(|i| (i % 251) as u8).collect();
     let action = agent.act(agent.obs_tensor_pixels(&frame, [1, k, 3, SIZE, SIZE]), true);

@@ -28,7 +28,7 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
             &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
             [shape[3], shape[4]],
         );
-        a.update(&b, step);
+        a.update(&b, step).expect("finite losses");
     }
     let snap = a.snapshot().unwrap();
     let mut b = Agent::new(config, 0, 2, &device, 99).unwrap();
@@ -52,9 +52,9 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
         [shape[3], shape[4]],
     );
     device.seed(7);
-    let sa = a.update(&ba, 3);
+    let sa = a.update(&ba, 3).expect("finite losses");
     device.seed(7);
-    let sb = b.update(&bb, 3);
+    let sb = b.update(&bb, 3).expect("finite losses");
     assert_eq!(sa, sb);
     assert_eq!(
         a.act(probe.clone(), true),

@@ -34,7 +34,7 @@ fn run_and_hash() -> u64 {
         let reward: Vec<f32> = (0..4).map(|_| rng.random_range(0.0..1.0)).collect();
         let host = common::pixels(&obs, &next, &action, &reward, &[1.0; 4], shape);
         let batch = agent.pixel_batch(&host, [32, 32]);
-        let stats = agent.update(&batch, 1000 + step);
+        let stats = agent.update(&batch, 1000 + step).expect("finite losses");
         for v in [
             Some(stats.critic_loss),
             stats.actor_loss,

@@ -19,6 +19,18 @@ pub enum ObservationMode {
     State,
 }
 
+/// What the trainer does when an update meets a NaN or infinite loss (no optimizer has
+/// stepped on it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NonFinitePolicy {
+    /// Stop the run with an error naming the loss; the last checkpoint stays.
+    #[default]
+    Stop,
+    /// Drop that update and go on (counted in `train.csv`'s `skipped_updates`).
+    SkipUpdate,
+}
+
 /// A training run's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -65,6 +77,9 @@ pub struct TrainConfig {
     pub checkpoint_every: u64,
     /// Compute backend: `flex` (default), `ndarray`, or `wgpu` / `cuda` when built with them.
     pub backend: String,
+    /// What a NaN or infinite loss does: `stop` the run (default) or `skip-update`.
+    #[serde(default)]
+    pub on_nonfinite: NonFinitePolicy,
     /// The agent.
     pub agent: AgentConfig,
 }
@@ -125,6 +140,7 @@ impl TrainConfig {
             eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
+            on_nonfinite: NonFinitePolicy::Stop,
             agent: AgentConfig::simoun_dmc(3, 84),
         })
     }
@@ -162,6 +178,7 @@ impl TrainConfig {
             eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
+            on_nonfinite: NonFinitePolicy::Stop,
             agent,
         }
     }

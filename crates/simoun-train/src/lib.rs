@@ -15,5 +15,5 @@ pub mod rng;
 pub mod tensorboard;
 pub mod trainer;
 
-pub use config::{ConfigError, ObservationMode, TrainConfig};
+pub use config::{ConfigError, NonFinitePolicy, ObservationMode, TrainConfig};
 pub use trainer::Trainer;

@@ -6,7 +6,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 /// Header of `train.csv`.
-pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s";
+pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s,skipped_updates";
 /// TensorBoard tags of `train.csv`'s update statistics (its columns 5-12, the order of
 /// `EpisodeMeans::means`).
 pub const TRAIN_STAT_TAGS: [&str; 8] = [

@@ -1,7 +1,7 @@
 //! The training loop: act, store, update (Eq. 2), evaluate, log, checkpoint.
 
 use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
-use crate::config::{ObservationMode, TrainConfig};
+use crate::config::{NonFinitePolicy, ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
 use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
@@ -396,6 +396,7 @@ impl Trainer {
             let episode_started = Instant::now();
             let updates_at_start = self.agent.updates();
             let mut means = EpisodeMeans::default();
+            let mut skipped = 0u64;
             loop {
                 let action: Vec<f32> = if self.env_step < self.config.init_env_steps {
                     (0..dim)
@@ -417,7 +418,21 @@ impl Trainer {
                 let updated = self.env_step >= self.config.init_env_steps;
                 if updated {
                     let batch = self.sample()?;
-                    means.add(&self.agent.update(&batch, self.env_step));
+                    match self.agent.update(&batch, self.env_step) {
+                        Ok(stats) => means.add(&stats),
+                        Err(e) if self.config.on_nonfinite == NonFinitePolicy::SkipUpdate => {
+                            if skipped == 0 {
+                                self.say(&format!("  skipping updates: {e}"));
+                            }
+                            skipped += 1;
+                        }
+                        Err(e) => bail!(
+                            "{e}, at env step {}. The run stops without writing a checkpoint: {}. \
+                             Lower a learning rate, or set on_nonfinite = \"skip-update\"",
+                            self.env_step,
+                            self.last_checkpoint_note()
+                        ),
+                    }
                 }
                 obs = step.observation;
                 if let Some(p) = self.progress.as_mut() {
@@ -441,6 +456,7 @@ impl Trainer {
             let updates_per_s = updates as f64 / seconds;
             row.extend(means.means().map(cell));
             row.push(format!("{updates_per_s:.3}"));
+            row.push(skipped.to_string());
             self.train_log.row(&row)?;
             let mut scalars = vec![("train/episode_return", ret as f32)];
             scalars.extend(
@@ -450,6 +466,7 @@ impl Trainer {
                     .filter_map(|(&tag, v)| v.map(|v| (tag, v))),
             );
             scalars.push(("train/updates_per_s", updates_per_s as f32));
+            scalars.push(("train/skipped_updates", skipped as f32));
             scalars.push((
                 "train/env_steps_per_s",
                 (len * repeat) as f64 as f32 / seconds as f32,
@@ -491,8 +508,30 @@ impl Trainer {
         }
     }
 
-    /// Writes the checkpoint now.
+    /// Where the last checkpoint stands, for messages.
+    fn last_checkpoint_note(&self) -> String {
+        match checkpoint::locate(&self.run_dir).and_then(|d| checkpoint::load_state(&d).ok()) {
+            Some(s) => format!(
+                "the last checkpoint (env step {}) holds the weights before the failure; \
+                 resume it with --resume {}",
+                s.env_step,
+                self.run_dir.display()
+            ),
+            None => "no checkpoint was written before it".to_string(),
+        }
+    }
+
+    /// Writes the checkpoint now, unless a parameter is NaN or infinite (then the previous
+    /// checkpoint stays and the run stops).
     pub fn checkpoint(&mut self) -> Result<()> {
+        if let Some(module) = self.agent.nonfinite_module() {
+            bail!(
+                "not writing a checkpoint at env step {}: the {module}'s parameters hold NaN or \
+                 infinity; {}",
+                self.env_step,
+                self.last_checkpoint_note()
+            );
+        }
         let state = TrainState {
             version: CHECKPOINT_VERSION,
             config: self.config.clone(),

@@ -25,6 +25,18 @@ pub(super) struct CriticSideLosses {
 }
 
 impl CriticSideLosses {
+    /// Each term's value, read once: `L_Q`, `L_tran`, `L_con`, `L_re`, `curiosity`.
+    pub(super) fn values(&self) -> [(&'static str, Option<f32>); 5] {
+        let read = |l: &Option<Tensor<1>>| l.clone().map(|t| t.into_scalar::<f32>());
+        [
+            ("L_Q", Some(self.q.clone().into_scalar::<f32>())),
+            ("L_tran", read(&self.tran)),
+            ("L_con", read(&self.con)),
+            ("L_re", read(&self.re)),
+            ("curiosity", read(&self.curiosity)),
+        ]
+    }
+
     /// Eq. 14 without `L_pi`: `L_Q + L_tran + L_con + L_re` (+ the curiosity models' loss).
     pub(super) fn total(&self) -> Tensor<1> {
         let term = |l: &Option<Tensor<1>>| l.clone().unwrap_or_else(|| self.q.zeros_like());

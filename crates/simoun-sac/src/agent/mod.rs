@@ -2,6 +2,7 @@
 
 mod auxiliary;
 mod batch;
+mod finite;
 mod latents;
 mod losses;
 mod snapshot;
@@ -9,6 +10,7 @@ mod steps;
 
 pub use auxiliary::Auxiliary;
 pub use batch::BatchTensors;
+pub use finite::NonFiniteLoss;
 pub use snapshot::{AgentSnapshot, SnapshotError};
 
 use crate::adam::{FusedAdam, Moments};
@@ -18,7 +20,6 @@ use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
 use latents::{Encoder, Encoders};
-use losses::CriticSideLosses;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use simoun_losses::{
@@ -68,10 +69,6 @@ pub struct Agent {
     aux_optim: ModuleOptimizer,
     updates: u64,
     rng: StdRng,
-}
-
-fn scalar(t: Tensor<1>) -> f32 {
-    t.into_scalar::<f32>()
 }
 
 impl Agent {
@@ -195,37 +192,62 @@ impl Agent {
     /// frames' latents (only L_con sees augmented views); `L_pi` and alpha's loss train
     /// the actor and the temperature every `actor_update_every` updates on the detached
     /// state; the momentum targets follow every `target_update_every`.
-    pub fn update(&mut self, batch: &BatchTensors, env_step: u64) -> UpdateStats {
+    ///
+    /// A loss that is NaN or infinite stops the update before an optimizer steps on it.
+    pub fn update(
+        &mut self,
+        batch: &BatchTensors,
+        env_step: u64,
+    ) -> Result<UpdateStats, NonFiniteLoss> {
         let latents = self.latents(batch);
         let rewards = self.rewards(batch, &latents, env_step);
         let intrinsic_reward = rewards.intrinsic_mean;
         let losses = self.critic_side_losses(batch, &latents, rewards);
+        let values = losses.values();
+        self.refuse_nonfinite(&values, false)?;
         self.step_critic_side(&losses);
-        let actor_loss = self
-            .updates
-            .is_multiple_of(self.config.actor_update_every)
-            .then(|| self.step_actor_and_alpha(latents.online.state.detach()));
+        let actor_loss = if self.updates.is_multiple_of(self.config.actor_update_every) {
+            Some(self.step_actor_and_alpha(latents.online.state.detach())?)
+        } else {
+            None
+        };
         if self.updates.is_multiple_of(self.config.target_update_every) {
             self.update_targets();
         }
         self.updates += 1;
-        self.stats(&losses, actor_loss, intrinsic_reward)
+        Ok(self.stats(&values, actor_loss, intrinsic_reward))
     }
 
-    /// The logged values of one update.
+    /// `Err` naming the first non-finite value.
+    fn refuse_nonfinite(
+        &self,
+        values: &[(&'static str, Option<f32>)],
+        critic_side_applied: bool,
+    ) -> Result<(), NonFiniteLoss> {
+        match finite::first_nonfinite(values) {
+            Some((loss, value)) => Err(NonFiniteLoss {
+                loss,
+                value,
+                update: self.updates,
+                critic_side_applied,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The logged values of one update (`values`: the critic-side losses as read once).
     fn stats(
         &self,
-        losses: &CriticSideLosses,
-        actor_loss: Option<Tensor<1>>,
+        values: &[(&'static str, Option<f32>); 5],
+        actor_loss: Option<f32>,
         intrinsic_reward: Option<f32>,
     ) -> UpdateStats {
-        let value = |l: &Option<Tensor<1>>| l.clone().map(scalar);
         UpdateStats {
-            critic_loss: scalar(losses.q.clone()),
-            actor_loss: actor_loss.map(scalar),
-            transition_loss: value(&losses.tran),
-            contrastive_loss: value(&losses.con),
-            reward_loss: value(&losses.re),
+            critic_loss: values[0].1.unwrap_or(f32::NAN),
+            actor_loss,
+            transition_loss: values[1].1,
+            contrastive_loss: values[2].1,
+            reward_loss: values[3].1,
             intrinsic_reward,
             alpha: self.temperature.value(),
             beta: self.encoders.as_ref().and_then(|e| e.online.beta()),

@@ -1,6 +1,7 @@
 //! The optimizer steps of one update and the momentum targets.
 
 use super::Agent;
+use super::finite::NonFiniteLoss;
 use super::losses::CriticSideLosses;
 use crate::soft_update::soft_update;
 use burn::optim::GradientsParams;
@@ -23,8 +24,8 @@ impl Agent {
     }
 
     /// `L_pi` (Eq. 11) and the temperature loss on the state detached from the encoder:
-    /// a step of the actor and of alpha. Returns `L_pi`.
-    pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Tensor<1> {
+    /// a step of the actor and of alpha, unless either is not finite. Returns `L_pi`.
+    pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Result<f32, NonFiniteLoss> {
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
         let pi = self.actor.sample(state.clone());
         let (q1, q2) = self.critic.forward(state, pi.action);
@@ -32,7 +33,12 @@ impl Agent {
         let alpha_loss = self
             .temperature
             .loss(pi.log_prob, -(self.action_dim as f64));
-        let mut grads = (actor_loss.clone() + alpha_loss).backward();
+        let values = [
+            ("L_pi", Some(actor_loss.clone().into_scalar::<f32>())),
+            ("alpha loss", Some(alpha_loss.clone().into_scalar::<f32>())),
+        ];
+        self.refuse_nonfinite(&values, true)?;
+        let mut grads = (actor_loss + alpha_loss).backward();
         let g = GradientsParams::from_module(&mut grads, &self.actor);
         self.actor = self
             .actor_optim
@@ -41,7 +47,7 @@ impl Agent {
         self.temperature = self
             .alpha_optim
             .step(self.config.alpha_lr, self.temperature.clone(), g);
-        actor_loss
+        Ok(values[0].1.unwrap_or(f32::NAN))
     }
 
     /// The momentum critic and encoder move towards the online ones (Eq. 10's `Q-bar`).

@@ -88,7 +88,7 @@ pub fn bench_replay(args: &ReplayBenchArgs) -> Result<()> {
         for i in 0..=args.repeats.max(1) {
             let t = Instant::now();
             let tensors = pixel_tensors(&mut agent, &batch, 84, 84);
-            agent.update(&tensors, i as u64);
+            agent.update(&tensors, i as u64)?;
             if i > 0 {
                 times.push(t.elapsed().as_secs_f64() * 1e3);
             }

@@ -224,7 +224,7 @@ fn time_full_update(
         let sampled = buffer.sample(batch, &mut rng)?;
         let t = Instant::now();
         let tensors = pixel_tensors(&mut agent, &sampled, size, size);
-        agent.update(&tensors, 10_000 + i as u64);
+        agent.update(&tensors, 10_000 + i as u64)?;
         if i >= WARM_UP {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
