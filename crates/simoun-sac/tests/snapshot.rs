@@ -12,7 +12,6 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     let mut config = AgentConfig::simoun_dmc(3, 32);
     config.hidden_dim = 32;
     config.aux_hidden_dim = 32;
-    config.augmentation = simoun_losses::Augmentation::None;
     let mut a = Agent::new(config.clone(), 0, 2, &device, 0).unwrap();
     let mut rng = StdRng::seed_from_u64(5);
     let shape = [4, 3, 3, 32, 32];
@@ -31,8 +30,14 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
         a.update(&b, step).expect("finite losses");
     }
     let snap = a.snapshot().unwrap();
-    let mut b = Agent::new(config, 0, 2, &device, 99).unwrap();
+    let mut b = Agent::new(config.clone(), 0, 2, &device, 99).unwrap();
     b.restore(&snap).unwrap();
+    // The same snapshot without its augmentation generator: the control that shows the
+    // generator is what makes the next update equal.
+    let mut without = snap.clone();
+    without.generators.clear();
+    let mut c = Agent::new(config, 0, 2, &device, 99).unwrap();
+    c.restore(&without).unwrap();
     assert_eq!(b.updates(), 3);
     let probe = a.obs_tensor_pixels(&vec![90u8; 3 * 3 * 32 * 32], [1, 3, 3, 32, 32]);
     assert_eq!(
@@ -55,7 +60,17 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     let sa = a.update(&ba, 3).expect("finite losses");
     device.seed(7);
     let sb = b.update(&bb, 3).expect("finite losses");
-    assert_eq!(sa, sb);
+    assert_eq!(sa, sb, "augmented views, weights and moments all continue");
+    let bc = c.pixel_batch(
+        &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
+        [shape[3], shape[4]],
+    );
+    device.seed(7);
+    let sc = c.update(&bc, 3).expect("finite losses");
+    assert_ne!(
+        sa.contrastive_loss, sc.contrastive_loss,
+        "a generator restarted from its seed draws other views"
+    );
     assert_eq!(
         a.act(probe.clone(), true),
         b.act(probe, true),

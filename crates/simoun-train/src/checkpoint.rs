@@ -20,7 +20,9 @@ use std::path::{Path, PathBuf};
 ///
 /// Format 1 (until December 2026) had no header and stored the config as bincode, which
 /// breaks whenever a config key is added or left out; this build refuses it by name.
-pub const CHECKPOINT_VERSION: u32 = 2;
+/// Format 2 lacked the agent's generators; this build reads it (they restart from their
+/// seeds, as they did then).
+pub const CHECKPOINT_VERSION: u32 = 3;
 
 /// The first bytes of every `state.bin` since format 2.
 const MAGIC: [u8; 8] = *b"SIMOUNCK";
@@ -45,6 +47,45 @@ pub struct TrainState {
     pub rng: TrainRng,
     /// The agent.
     pub agent: AgentSnapshot,
+}
+
+/// Format 2's agent snapshot: no generators.
+#[derive(Deserialize)]
+struct AgentSnapshotV2 {
+    modules: Vec<(String, Vec<u8>)>,
+    optimizers: Vec<(String, Vec<u8>)>,
+    intrinsic: simoun_losses::IntrinsicScale,
+    updates: u64,
+}
+
+/// Format 2's payload.
+#[derive(Deserialize)]
+struct PayloadV2 {
+    config_toml: String,
+    env_step: u64,
+    episode: u64,
+    next_eval: u64,
+    rng: TrainRng,
+    agent: AgentSnapshotV2,
+}
+
+impl From<PayloadV2> for Payload {
+    fn from(p: PayloadV2) -> Self {
+        Self {
+            config_toml: p.config_toml,
+            env_step: p.env_step,
+            episode: p.episode,
+            next_eval: p.next_eval,
+            rng: p.rng,
+            agent: AgentSnapshot {
+                modules: p.agent.modules,
+                optimizers: p.agent.optimizers,
+                generators: Vec::new(),
+                intrinsic: p.agent.intrinsic,
+                updates: p.agent.updates,
+            },
+        }
+    }
 }
 
 /// What the payload holds: the state with its config as TOML text.
@@ -89,6 +130,17 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
     }
 }
 
+/// Test hook: with `SIMOUN_CHECKPOINT_PAUSE_MS` set, each stage of a checkpoint write
+/// waits that long, so the kill-anywhere test can land kills inside a write.
+fn pause_for_tests() {
+    if let Some(ms) = std::env::var("SIMOUN_CHECKPOINT_PAUSE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
+}
+
 /// The checkpoint directory of a run (falling back to `checkpoint.old` if a swap was
 /// interrupted).
 pub fn locate(run_dir: &Path) -> Option<PathBuf> {
@@ -117,13 +169,16 @@ pub fn save(
         reason,
     })?;
     std::fs::write(&state_path, bytes).map_err(io(&state_path))?;
+    pause_for_tests();
     save_replay(&new.join("replay.bin"))?;
+    pause_for_tests();
     if current.exists() {
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(io(&old))?;
         }
         std::fs::rename(&current, &old).map_err(io(&current))?;
     }
+    pause_for_tests();
     std::fs::rename(&new, &current).map_err(io(&new))?;
     if old.exists() {
         std::fs::remove_dir_all(&old).map_err(io(&old))?;
@@ -176,9 +231,9 @@ pub fn decode_state(bytes: &[u8]) -> Result<TrainState, String> {
     }
     let field = |at: usize, n: usize| &bytes[at..at + n];
     let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
-    if version != CHECKPOINT_VERSION {
+    if version != CHECKPOINT_VERSION && version != 2 {
         return Err(format!(
-            "checkpoint format {version}, but this build reads format {CHECKPOINT_VERSION}"
+            "checkpoint format {version}, but this build reads formats 2 and {CHECKPOINT_VERSION}"
         ));
     }
     let len = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
@@ -193,9 +248,13 @@ pub fn decode_state(bytes: &[u8]) -> Result<TrainState, String> {
     if crc32fast::hash(body) != crc {
         return Err("damaged: the payload's CRC-32 does not match the header's".to_string());
     }
-    let (payload, used): (Payload, usize) =
-        bincode::serde::decode_from_slice(body, bincode::config::standard())
-            .map_err(|e| format!("payload does not decode ({e})"))?;
+    let decoded = if version == 2 {
+        bincode::serde::decode_from_slice::<PayloadV2, _>(body, bincode::config::standard())
+            .map(|(p, used)| (Payload::from(p), used))
+    } else {
+        bincode::serde::decode_from_slice::<Payload, _>(body, bincode::config::standard())
+    };
+    let (payload, used) = decoded.map_err(|e| format!("payload does not decode ({e})"))?;
     if used != body.len() {
         return Err(format!(
             "payload decodes in {used} of its {} bytes",
@@ -246,6 +305,7 @@ mod tests {
             agent: AgentSnapshot {
                 modules: vec![("critic".into(), (0..200u8).collect())],
                 optimizers: vec![("encoder".into(), vec![9; 40])],
+                generators: vec![("augmentation".into(), vec![3; 56])],
                 intrinsic,
                 updates: 2_375,
             },
@@ -321,8 +381,8 @@ mod tests {
                 .contains("not a simoun")
         );
         let mut future = bytes;
-        future[8] = 3;
-        assert!(decode_state(&future).unwrap_err().contains("format 3"));
+        future[8] = 4;
+        assert!(decode_state(&future).unwrap_err().contains("format 4"));
     }
 
     #[test]
@@ -332,5 +392,45 @@ mod tests {
         ])
         .unwrap_err();
         assert!(err.contains("format 1"), "{err}");
+    }
+
+    #[test]
+    fn a_format_two_checkpoint_loads_without_generators() {
+        #[derive(Serialize)]
+        struct SnapshotV2<'a> {
+            modules: &'a [(String, Vec<u8>)],
+            optimizers: &'a [(String, Vec<u8>)],
+            intrinsic: &'a simoun_losses::IntrinsicScale,
+            updates: u64,
+        }
+        let state = pixel_state();
+        let a = &state.agent;
+        let body = bincode::serde::encode_to_vec(
+            (
+                state.config.to_toml(),
+                state.env_step,
+                state.episode,
+                state.next_eval,
+                &state.rng,
+                SnapshotV2 {
+                    modules: &a.modules,
+                    optimizers: &a.optimizers,
+                    intrinsic: &a.intrinsic,
+                    updates: a.updates,
+                },
+            ),
+            bincode::config::standard(),
+        )
+        .unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&2u32.to_le_bytes());
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+        bytes.extend_from_slice(&body);
+        let loaded = decode_state(&bytes).unwrap();
+        assert_eq!(loaded.version, 2);
+        assert!(loaded.agent.generators.is_empty());
+        assert_eq!(loaded.agent.modules, a.modules);
+        assert_eq!(loaded.env_step, state.env_step);
     }
 }

@@ -80,6 +80,11 @@ pub struct TrainConfig {
     /// What a NaN or infinite loss does: `stop` the run (default) or `skip-update`.
     #[serde(default)]
     pub on_nonfinite: NonFinitePolicy,
+    /// Run every parallel loop on one thread, so that sums are added in one order: two
+    /// runs of one seed, and a killed-and-resumed run, are then bit-identical (at about
+    /// half the speed on two cores; docs/reliability.md).
+    #[serde(default)]
+    pub deterministic: bool,
     /// The agent.
     pub agent: AgentConfig,
 }
@@ -141,6 +146,7 @@ impl TrainConfig {
             checkpoint_every: 20_000,
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
+            deterministic: false,
             agent: AgentConfig::simoun_dmc(3, 84),
         })
     }
@@ -179,6 +185,7 @@ impl TrainConfig {
             checkpoint_every: 20_000,
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
+            deterministic: false,
             agent,
         }
     }

@@ -33,6 +33,8 @@ pub fn evaluation_seed(run_seed: u64, env_step: u64, i: usize) -> u64 {
 pub struct EvalOutcome {
     /// Each episode's return, in order.
     pub returns: Vec<f64>,
+    /// The evaluated weights' fingerprint ([`Agent::weights_fingerprint`]).
+    pub weights: u64,
 }
 
 impl EvalOutcome {
@@ -96,7 +98,10 @@ pub fn run_episodes(
         }
         returns.push(ret);
     }
-    Ok(EvalOutcome { returns })
+    Ok(EvalOutcome {
+        returns,
+        weights: agent.weights_fingerprint(),
+    })
 }
 
 /// Evaluates the weights of `run_dir`'s last checkpoint for `episodes` episodes, reading

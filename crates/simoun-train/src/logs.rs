@@ -31,7 +31,8 @@ pub struct CsvLog {
 impl CsvLog {
     /// Opens `path` for appending, writing `header` if the file is new. On resume, rows
     /// whose step is not below `keep_below` (written after the checkpoint) are dropped
-    /// first, so a killed run never logs a step twice.
+    /// first, so a killed run never logs a step twice; without it (a new run) the file is
+    /// started afresh.
     pub fn open(path: &Path, header: &str, keep_below: Option<u64>) -> std::io::Result<Self> {
         if let Some(limit) = keep_below
             && path.exists()
@@ -54,6 +55,11 @@ impl CsvLog {
             let tmp = path.with_extension("csv.partial");
             std::fs::write(&tmp, kept.join("\n") + "\n")?;
             std::fs::rename(&tmp, path)?;
+        }
+        // A new run (no `keep_below`) starts the file afresh: rows of an earlier attempt
+        // that died before its first checkpoint are not this run's.
+        if keep_below.is_none() && path.exists() {
+            std::fs::remove_file(path)?;
         }
         let new = !path.exists();
         let mut file = OpenOptions::new().create(true).append(true).open(path)?;

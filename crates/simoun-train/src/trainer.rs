@@ -22,6 +22,33 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+/// In deterministic mode, makes rayon's global pool one thread (before any parallel work,
+/// or it is too late to choose).
+fn enter_mode(config: &TrainConfig) -> Result<()> {
+    if !config.deterministic {
+        return Ok(());
+    }
+    let built = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global();
+    if built.is_err() && rayon::current_num_threads() != 1 {
+        bail!(
+            "deterministic = true needs a one-thread pool, but this process already runs {} \
+             threads (start the run in a process of its own)",
+            rayon::current_num_threads()
+        );
+    }
+    Ok(())
+}
+
+/// The device generator's seed for training episode `episode` (SplitMix64 of both).
+fn device_seed(run_seed: u64, episode: u64) -> u64 {
+    let mut z = run_seed ^ episode.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 /// The replay of either observation kind.
 enum Replay {
     Pixels(ReplayBuffer<u8>),
@@ -135,6 +162,7 @@ impl Trainer {
     /// Starts a new run in `run_dir` (which must not hold a checkpoint).
     pub fn new(config: TrainConfig, run_dir: &Path) -> Result<Self> {
         config.validate()?;
+        enter_mode(&config)?;
         if checkpoint::locate(run_dir).is_some() {
             bail!(
                 "{} already holds a run: resume it with --resume {0}, or choose another --run-dir",
@@ -143,6 +171,16 @@ impl Trainer {
         }
         std::fs::create_dir_all(run_dir)
             .with_context(|| format!("creating {}", run_dir.display()))?;
+        // Event files of an earlier attempt that died before its first checkpoint.
+        for entry in std::fs::read_dir(run_dir)?.flatten() {
+            if entry
+                .file_name()
+                .to_string_lossy()
+                .starts_with("events.out.tfevents.")
+            {
+                std::fs::remove_file(entry.path())?;
+            }
+        }
         std::fs::write(run_dir.join("config.toml"), config.to_toml())?;
         let (env, agent, _) = Self::env_and_agent(&config)?;
         let replay = Self::make_replay(&config, env.as_ref())?;
@@ -174,10 +212,10 @@ impl Trainer {
             .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?;
         let state = checkpoint::load_state(&dir)?;
         let config = state.config.clone();
-        let (env, mut agent, device) = Self::env_and_agent(&config)?;
+        enter_mode(&config)?;
+        // (The device's generator cannot be saved: `run` re-seeds it at every episode.)
+        let (env, mut agent, _) = Self::env_and_agent(&config)?;
         agent.restore(&state.agent)?;
-        // The device's generator cannot be saved: re-seed it from the position in the run.
-        device.seed(config.seed ^ state.env_step);
         let expected = Self::replay_config(&config, env.as_ref());
         let replay = match config.observation {
             ObservationMode::Pixels => Replay::Pixels(ReplayBuffer::load(
@@ -388,6 +426,12 @@ impl Trainer {
                 self.evaluate_and_log()?;
                 self.next_eval += self.config.eval_every;
             }
+            // The device's generator (policy noise) restarts at every episode from the run's
+            // seed and the episode, so a run resumed from a checkpoint (written at an
+            // episode end) draws what the uninterrupted run draws.
+            self.agent
+                .device()
+                .seed(device_seed(self.config.seed, self.episode));
             let mut obs = self
                 .env
                 .reset(Some(training_seed(self.config.seed, self.episode)))?;

@@ -26,6 +26,7 @@ const BAD: &[(&str, &[&str])] = &[
     ("checkpoint_every", &["0", "-1"]),
     ("backend", &["\"cpu\"", "\"\"", "0"]),
     ("on_nonfinite", &["\"skip\"", "\"ignore\"", "1"]),
+    ("deterministic", &["\"yes\"", "1"]),
     ("driving.env_id", &["\"\"", "\"  \"", "7"]),
     ("driving.vehicles", &["-1", "\"many\""]),
     ("driving.lanes", &["0", "-2"]),

@@ -2,6 +2,7 @@
 
 mod auxiliary;
 mod batch;
+mod fingerprint;
 mod finite;
 mod latents;
 mod losses;
@@ -21,7 +22,7 @@ use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
 use latents::{Encoder, Encoders};
 use rand::SeedableRng;
-use rand::rngs::StdRng;
+use rand_chacha::ChaCha12Rng;
 use simoun_losses::{
     ContrastiveConfig, CuriosityConfig, CuriosityKind, IntrinsicScale, RewardModel, TransitionModel,
 };
@@ -68,7 +69,9 @@ pub struct Agent {
     alpha_optim: ModuleOptimizer,
     aux_optim: ModuleOptimizer,
     updates: u64,
-    rng: StdRng,
+    /// The augmentation generator (random shift, random conv, the flip of their order):
+    /// saved in snapshots, so a resumed run draws what the uninterrupted one would.
+    rng: ChaCha12Rng,
 }
 
 impl Agent {
@@ -162,7 +165,7 @@ impl Agent {
             action_dim,
             device: device.clone(),
             updates: 0,
-            rng: StdRng::seed_from_u64(seed ^ 0x5eed),
+            rng: ChaCha12Rng::seed_from_u64(seed ^ 0x5eed),
             config,
         })
     }

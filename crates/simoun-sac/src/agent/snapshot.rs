@@ -1,11 +1,13 @@
 //! Everything needed to resume an agent: weights of every module (online and target),
-//! optimizer states, the intrinsic-reward statistics and the update counter.
+//! optimizer states, generators, the intrinsic-reward statistics and the update counter.
 
 use super::{Agent, Auxiliary};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
+use rand::SeedableRng;
+use rand_chacha::ChaCha12Rng;
 use serde::{Deserialize, Serialize};
 use simoun_losses::IntrinsicScale;
 
@@ -26,6 +28,9 @@ pub struct AgentSnapshot {
     pub modules: Vec<(String, Vec<u8>)>,
     /// Optimizer records, by name.
     pub optimizers: Vec<(String, Vec<u8>)>,
+    /// Generator states, by name (`augmentation`); empty in snapshots made before they
+    /// were saved, whose generators then restart from their seeds.
+    pub generators: Vec<(String, Vec<u8>)>,
     /// The intrinsic-reward schedule and normaliser.
     pub intrinsic: IntrinsicScale,
     /// Updates done.
@@ -50,6 +55,31 @@ fn optimizer_bytes(name: &str, o: &ModuleOptimizer) -> Result<(String, Vec<u8>),
         reason: format!("{e:?}"),
     })?;
     Ok((name.into(), bytes.to_vec()))
+}
+
+/// A ChaCha generator's position: seed (32 bytes), stream and word position, little endian.
+fn generator_bytes(rng: &ChaCha12Rng) -> Vec<u8> {
+    let mut bytes = rng.get_seed().to_vec();
+    bytes.extend_from_slice(&rng.get_stream().to_le_bytes());
+    bytes.extend_from_slice(&rng.get_word_pos().to_le_bytes());
+    bytes
+}
+
+fn generator_from_bytes(bytes: &[u8]) -> Result<ChaCha12Rng, SnapshotError> {
+    let bad = || SnapshotError {
+        what: "augmentation generator".into(),
+        reason: format!("expected 56 bytes, found {}", bytes.len()),
+    };
+    if bytes.len() != 56 {
+        return Err(bad());
+    }
+    let seed: [u8; 32] = bytes[..32].try_into().map_err(|_| bad())?;
+    let stream = u64::from_le_bytes(bytes[32..40].try_into().map_err(|_| bad())?);
+    let word_pos = u128::from_le_bytes(bytes[40..56].try_into().map_err(|_| bad())?);
+    let mut rng = ChaCha12Rng::from_seed(seed);
+    rng.set_stream(stream);
+    rng.set_word_pos(word_pos);
+    Ok(rng)
 }
 
 fn find<'a>(list: &'a [(String, Vec<u8>)], name: &str) -> Result<&'a [u8], SnapshotError> {
@@ -137,6 +167,7 @@ impl Agent {
         Ok(AgentSnapshot {
             modules,
             optimizers,
+            generators: vec![("augmentation".into(), generator_bytes(&self.rng))],
             intrinsic: self.intrinsic.clone(),
             updates: self.updates,
         })
@@ -167,6 +198,9 @@ impl Agent {
         self.actor_optim = load_optimizer(o, "actor", self.actor_optim.clone())?;
         self.alpha_optim = load_optimizer(o, "alpha", self.alpha_optim.clone())?;
         self.aux_optim = load_optimizer(o, "aux", self.aux_optim.clone())?;
+        if let Ok(bytes) = find(&s.generators, "augmentation") {
+            self.rng = generator_from_bytes(bytes)?;
+        }
         self.intrinsic = s.intrinsic.clone();
         self.updates = s.updates;
         Ok(())

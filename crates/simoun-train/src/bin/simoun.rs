@@ -304,8 +304,9 @@ fn eval(args: EvalArgs) -> Result<()> {
     let (outcome, env_step) = evaluate_checkpoint(&args.run_dir, args.episodes as usize)?;
     let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
     println!(
-        "eval {} at env step {env_step}: return {mean:.1} +- {std:.1} over {n} episodes (mean action)",
+        "eval {} at env step {env_step}: return {mean:.1} +- {std:.1} over {n} episodes (mean action); weights fingerprint {:016x}",
         args.run_dir.display(),
+        outcome.weights
     );
     if let Some(out) = &args.out {
         std::fs::write(

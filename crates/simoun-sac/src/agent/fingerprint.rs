@@ -1,0 +1,55 @@
+//! A hash of every parameter's value: two agents with equal fingerprints hold the same
+//! weights bit for bit (parameter ids, which differ between processes, do not count).
+
+use super::Agent;
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::Tensor;
+
+/// FNV-1a over the parameters' f32 bits, in visiting order.
+struct Fingerprint(u64);
+
+impl Fingerprint {
+    fn add(&mut self, word: u32) {
+        for byte in word.to_le_bytes() {
+            self.0 ^= u64::from(byte);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
+impl ModuleVisitor for Fingerprint {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let values = param
+            .val()
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        self.add(values.len() as u32);
+        for v in values {
+            self.add(v.to_bits());
+        }
+    }
+}
+
+fn visit<M: Module>(module: &M, hash: &mut Fingerprint) {
+    module.visit(hash);
+}
+
+impl Agent {
+    /// A hash of every module's parameter values (online and target networks, actor,
+    /// temperature, auxiliary models), for comparing two runs bit for bit.
+    pub fn weights_fingerprint(&self) -> u64 {
+        let mut hash = Fingerprint(0xcbf2_9ce4_8422_2325);
+        visit(&self.critic, &mut hash);
+        visit(&self.target_critic, &mut hash);
+        visit(&self.actor, &mut hash);
+        visit(&self.temperature, &mut hash);
+        visit(&self.auxiliary, &mut hash);
+        if let Some(e) = &self.encoders {
+            visit(&e.online, &mut hash);
+            visit(&e.target, &mut hash);
+        }
+        hash.0
+    }
+}
