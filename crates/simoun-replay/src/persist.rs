@@ -1,5 +1,7 @@
 //! Saving and loading a buffer: a bincode header (magic, format version, config,
-//! counters, element type) followed by the raw arrays, written atomically.
+//! counters, element type) and its CRC-32, the raw arrays, and their CRC-32, written
+//! atomically. The header is checked before any array is allocated, so a damaged size
+//! is reported instead of attempted.
 
 use crate::{ReplayBuffer, ReplayConfig, ReplayError};
 use serde::{Deserialize, Serialize};
@@ -8,8 +10,42 @@ use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
 const MAGIC: [u8; 8] = *b"SIMOUNRB";
-/// Bumped whenever the on-disk layout changes.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped whenever the on-disk layout changes. Format 1 had no CRCs; it still loads.
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The most bytes a header can take (its config and counters are a few dozen).
+const HEADER_LIMIT: usize = 4096;
+
+/// A writer that hashes what passes through it.
+struct Hashing<W> {
+    inner: W,
+    crc: crc32fast::Hasher,
+}
+
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.crc.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// A reader that hashes what passes through it.
+struct HashingRead<R> {
+    inner: R,
+    crc: crc32fast::Hasher,
+}
+
+impl<R: Read> Read for HashingRead<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.crc.update(&buf[..n]);
+        Ok(n)
+    }
+}
 
 /// Frame values that can be written to disk (u8 pixels, f32 states).
 pub trait Element: Copy + Default {
@@ -116,11 +152,18 @@ impl<T: Element> ReplayBuffer<T> {
             transitions: self.transitions,
             open: self.open,
         };
-        bincode::serde::encode_into_std_write(&header, &mut w, bincode::config::standard())
+        let header_bytes = bincode::serde::encode_to_vec(&header, bincode::config::standard())
             .map_err(|e| ReplayError::Format {
                 path: tmp.clone(),
                 reason: e.to_string(),
             })?;
+        w.write_all(&header_bytes).map_err(io(&tmp))?;
+        w.write_all(&crc32fast::hash(&header_bytes).to_le_bytes())
+            .map_err(io(&tmp))?;
+        let mut w = Hashing {
+            inner: w,
+            crc: crc32fast::Hasher::new(),
+        };
         // Slots are filled in order until the ring wraps: only the used prefix is written.
         let used = self.used_slots();
         let (n, a) = (self.config.frame_len, self.config.action_dim);
@@ -138,6 +181,9 @@ impl<T: Element> ReplayBuffer<T> {
             .flat_map(|s| s.to_le_bytes())
             .collect();
         w.write_all(&before).map_err(io(&tmp))?;
+        let Hashing { inner: mut w, crc } = w;
+        w.write_all(&crc.finalize().to_le_bytes())
+            .map_err(io(&tmp))?;
         let file = w.into_inner().map_err(|e| io(&tmp)(e.into_error()))?;
         file.sync_all().map_err(io(&tmp))?;
         std::fs::rename(&tmp, path).map_err(io(path))?;
@@ -152,18 +198,38 @@ impl<T: Element> ReplayBuffer<T> {
             reason,
         };
         let file = File::open(path).map_err(io(path))?;
-        let mut r = BufReader::new(file);
+        let mut r = HashingRead {
+            inner: BufReader::new(file),
+            crc: crc32fast::Hasher::new(),
+        };
+        let limited = bincode::config::standard().with_limit::<HEADER_LIMIT>();
         let header: Header =
-            bincode::serde::decode_from_std_read(&mut r, bincode::config::standard())
-                .map_err(|e| format(format!("not a simoun replay file ({e})")))?;
+            bincode::serde::decode_from_std_read(&mut r, limited).map_err(|e| {
+                format(format!(
+                    "not a simoun replay file, or a damaged header ({e})"
+                ))
+            })?;
         if header.magic != MAGIC {
             return Err(format("not a simoun replay file (bad magic)".into()));
         }
-        if header.version != FORMAT_VERSION {
+        if header.version != FORMAT_VERSION && header.version != 1 {
             return Err(format(format!(
-                "format version {} but this build reads version {FORMAT_VERSION}",
+                "format version {} but this build reads versions 1 and {FORMAT_VERSION}",
                 header.version
             )));
+        }
+        let checked = header.version >= 2;
+        if checked {
+            let computed = std::mem::replace(&mut r.crc, crc32fast::Hasher::new()).finalize();
+            let mut stored = [0u8; 4];
+            r.inner
+                .read_exact(&mut stored)
+                .map_err(|e| format(format!("truncated file ({e})")))?;
+            if u32::from_le_bytes(stored) != computed {
+                return Err(format(
+                    "damaged header: its CRC-32 does not match (nothing was allocated)".into(),
+                ));
+            }
         }
         if header.element != T::NAME {
             return Err(format(format!(
@@ -208,8 +274,63 @@ impl<T: Element> ReplayBuffer<T> {
         {
             *s = u64::from_le_bytes(b.try_into().expect("8-byte chunk"));
         }
+        if checked {
+            let computed = std::mem::replace(&mut r.crc, crc32fast::Hasher::new()).finalize();
+            let mut stored = [0u8; 4];
+            r.inner
+                .read_exact(&mut stored)
+                .map_err(|e| format(format!("truncated file ({e})")))?;
+            if u32::from_le_bytes(stored) != computed {
+                return Err(format(
+                    "damaged: the stored transitions' CRC-32 does not match".into(),
+                ));
+            }
+            let mut rest = [0u8; 1];
+            if r.inner.read(&mut rest).map_err(io(path))? != 0 {
+                return Err(format("bytes after the end of the buffer".into()));
+            }
+        }
         buffer.transitions = header.transitions;
         buffer.open = header.open;
         Ok(buffer)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_format_one_file_without_crcs_still_loads() {
+        let config = ReplayConfig {
+            capacity: 50,
+            frame_len: 2,
+            stack: 2,
+            action_dim: 1,
+        };
+        let mut buffer = ReplayBuffer::<f32>::new(config).unwrap();
+        buffer.start_episode(&[0.5, 1.5]).unwrap();
+        for i in 0..5 {
+            let v = i as f32;
+            buffer.push(&[v], v, false, &[v, -v]).unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("simoun-replay-v1-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("replay.bin");
+        buffer.save(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let (mut header, used): (Header, usize) =
+            bincode::serde::decode_from_slice(&bytes, bincode::config::standard()).unwrap();
+        assert_eq!(header.version, 2);
+        header.version = 1;
+        let mut v1 = bincode::serde::encode_to_vec(&header, bincode::config::standard()).unwrap();
+        v1.extend_from_slice(&bytes[used + 4..bytes.len() - 4]);
+        std::fs::write(&path, &v1).unwrap();
+        let loaded = ReplayBuffer::<f32>::load(&path, None).unwrap();
+        assert_eq!(loaded.len(), buffer.len());
+        for seq in 0..buffer.total_frames() {
+            assert_eq!(loaded.get(seq), buffer.get(seq));
+        }
+        let _ = std::fs::remove_dir_all(dir);
     }
 }

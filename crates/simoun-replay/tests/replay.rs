@@ -257,3 +257,53 @@ fn saving_writes_only_the_used_slots_and_wrapped_rings_round_trip() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A saved buffer cut at 40 offsets, or with one bit flipped at 60 offsets (header, arrays
+/// and CRCs alike), drawn from a seed: each load fails with a format error naming the
+/// file, none panics, none allocates from a damaged size.
+#[test]
+fn damaged_files_are_reported_never_loaded() {
+    let config = ReplayConfig {
+        capacity: 300,
+        frame_len: 3,
+        stack: 3,
+        action_dim: 2,
+    };
+    let mut buffer = ReplayBuffer::new(config.clone()).unwrap();
+    let mut rng = StdRng::seed_from_u64(9);
+    fill(&mut buffer, 30, &mut rng);
+    let dir = std::env::temp_dir().join(format!("simoun-replay-damage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("replay.bin");
+    buffer.save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let mut tried = 0;
+    let mut check = |damaged: &[u8], what: String| {
+        std::fs::write(&path, damaged).unwrap();
+        let outcome = std::panic::catch_unwind(|| ReplayBuffer::<f32>::load(&path, None));
+        let err = match outcome {
+            Err(_) => panic!("{what}: panicked"),
+            Ok(Ok(_)) => panic!("{what}: loaded"),
+            Ok(Err(e)) => e.to_string(),
+        };
+        assert!(err.contains("replay.bin"), "{what}: {err}");
+        tried += 1;
+    };
+    for _ in 0..40 {
+        let cut = rng.random_range(0..bytes.len());
+        check(&bytes[..cut], format!("cut at {cut}"));
+    }
+    for _ in 0..60 {
+        let at = rng.random_range(0..bytes.len());
+        let mut flipped = bytes.clone();
+        flipped[at] ^= 1 << rng.random_range(0..8);
+        check(&flipped, format!("bit flipped at {at}"));
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    check(&longer, "a byte appended".into());
+    assert_eq!(tried, 101);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(ReplayBuffer::<f32>::load(&path, Some(&config)).is_ok());
+    let _ = std::fs::remove_dir_all(dir);
+}
