@@ -141,6 +141,26 @@ fn pause_for_tests() {
     }
 }
 
+/// Test hook: with `SIMOUN_CHECKPOINT_FAIL_AT=N`, the N-th checkpoint write of the process
+/// fails as a full disk would, after `state.bin` is written and before the replay is.
+fn fail_for_tests(path: &Path) -> Result<(), CheckpointError> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let Some(at) = std::env::var("SIMOUN_CHECKPOINT_FAIL_AT")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    else {
+        return Ok(());
+    };
+    if WRITES.fetch_add(1, Ordering::Relaxed) + 1 == at {
+        return Err(CheckpointError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::from_raw_os_error(28), // ENOSPC
+        });
+    }
+    Ok(())
+}
+
 /// The checkpoint directory of a run (falling back to `checkpoint.old` if a swap was
 /// interrupted).
 pub fn locate(run_dir: &Path) -> Option<PathBuf> {
@@ -170,7 +190,9 @@ pub fn save(
     })?;
     std::fs::write(&state_path, bytes).map_err(io(&state_path))?;
     pause_for_tests();
-    save_replay(&new.join("replay.bin"))?;
+    let replay_path = new.join("replay.bin");
+    fail_for_tests(&replay_path)?;
+    save_replay(&replay_path)?;
     pause_for_tests();
     if current.exists() {
         if old.exists() {

@@ -589,6 +589,13 @@ impl Trainer {
         checkpoint::save(&self.run_dir, &state, |path| match replay {
             Replay::Pixels(r) => r.save(path),
             Replay::State(r) => r.save(path),
+        })
+        .with_context(|| {
+            format!(
+                "writing the checkpoint at env step {} failed, and the run stops; {}",
+                self.env_step,
+                self.last_checkpoint_note()
+            )
         })?;
         self.say(&format!("  checkpoint at env step {}", self.env_step));
         Ok(())
