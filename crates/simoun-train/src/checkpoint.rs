@@ -170,7 +170,9 @@ pub fn locate(run_dir: &Path) -> Option<PathBuf> {
         .find(|d| d.join("state.bin").exists() && d.join("replay.bin").exists())
 }
 
-/// Writes `state` and the replay (via `save_replay`) atomically into `run_dir/checkpoint`.
+/// Writes `state` and the replay (via `save_replay`) atomically into `run_dir/checkpoint`;
+/// the one it replaces stays as `checkpoint.old` when the config's
+/// `keep_previous_checkpoint` is on.
 pub fn save(
     run_dir: &Path,
     state: &TrainState,
@@ -202,10 +204,20 @@ pub fn save(
     }
     pause_for_tests();
     std::fs::rename(&new, &current).map_err(io(&new))?;
-    if old.exists() {
+    if old.exists() && !state.config.keep_previous_checkpoint {
         std::fs::remove_dir_all(&old).map_err(io(&old))?;
     }
     Ok(())
+}
+
+/// The earlier checkpoint of a run (`checkpoint.old`: kept by `keep_previous_checkpoint`,
+/// or left by a swap that was interrupted), when `checkpoint/` is the last one.
+pub fn earlier(run_dir: &Path) -> Option<PathBuf> {
+    let dir = run_dir.join("checkpoint.old");
+    (run_dir.join("checkpoint/state.bin").exists()
+        && dir.join("state.bin").exists()
+        && dir.join("replay.bin").exists())
+    .then_some(dir)
 }
 
 /// Reads the state of a checkpoint directory.
@@ -389,12 +401,15 @@ mod tests {
                 "cut at {cut}: {err}"
             );
         }
+        let mut flips = 0;
         for at in (HEADER_LEN..bytes.len()).step_by(97) {
             let mut flipped = bytes.clone();
             flipped[at] ^= 0x10;
             let err = decode_state(&flipped).unwrap_err();
             assert!(err.contains("CRC-32"), "byte {at}: {err}");
+            flips += 1;
         }
+        eprintln!("state.bin of {} bytes: 7 cuts and {flips} bit flips refused", bytes.len());
         let mut wrong_magic = bytes.clone();
         wrong_magic[2] ^= 1;
         assert!(

@@ -80,6 +80,10 @@ pub struct TrainConfig {
     /// What a NaN or infinite loss does: `stop` the run (default) or `skip-update`.
     #[serde(default)]
     pub on_nonfinite: NonFinitePolicy,
+    /// Keep the checkpoint before the last as `checkpoint.old` (twice the disk), so that
+    /// a damaged last checkpoint leaves one to resume from.
+    #[serde(default)]
+    pub keep_previous_checkpoint: bool,
     /// Run every parallel loop on one thread, so that sums are added in one order: two
     /// runs of one seed, and a killed-and-resumed run, are then bit-identical (at about
     /// half the speed on two cores; docs/reliability.md).
@@ -146,6 +150,7 @@ impl TrainConfig {
             checkpoint_every: 20_000,
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
+            keep_previous_checkpoint: false,
             deterministic: false,
             agent: AgentConfig::simoun_dmc(3, 84),
         })
@@ -185,6 +190,7 @@ impl TrainConfig {
             checkpoint_every: 20_000,
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
+            keep_previous_checkpoint: false,
             deterministic: false,
             agent,
         }

@@ -208,9 +208,42 @@ impl Trainer {
     /// moments, replay, counters and the trainer's generator are the checkpoint's; log
     /// rows written after it are dropped.
     pub fn resume(run_dir: &Path) -> Result<Self> {
-        let dir = checkpoint::locate(run_dir)
-            .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?;
-        let state = checkpoint::load_state(&dir)?;
+        Self::resume_from(run_dir, false)
+    }
+
+    /// [`Self::resume`] from the last checkpoint, or with `earlier` from the one before it
+    /// (`checkpoint.old`). When the last one cannot be read and an earlier one exists, the
+    /// error says so instead of choosing for the user.
+    pub fn resume_from(run_dir: &Path, earlier: bool) -> Result<Self> {
+        let dir = if earlier {
+            checkpoint::earlier(run_dir).with_context(|| {
+                format!(
+                    "{} holds no earlier checkpoint (checkpoint.old beside checkpoint/)",
+                    run_dir.display()
+                )
+            })?
+        } else {
+            checkpoint::locate(run_dir)
+                .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?
+        };
+        let state = match checkpoint::load_state(&dir) {
+            Ok(state) => state,
+            Err(e) => {
+                if !earlier
+                    && let Some(old) = checkpoint::earlier(run_dir)
+                    && let Ok(s) = checkpoint::load_state(&old)
+                {
+                    bail!(
+                        "{e}\nAn earlier checkpoint (env step {}) is in {}: resume from it with \
+                         --resume {} --earlier-checkpoint (what came after it is lost)",
+                        s.env_step,
+                        old.display(),
+                        run_dir.display()
+                    );
+                }
+                return Err(e.into());
+            }
+        };
         let config = state.config.clone();
         enter_mode(&config)?;
         // (The device's generator cannot be saved: `run` re-seeds it at every episode.)

@@ -27,6 +27,7 @@ const BAD: &[(&str, &[&str])] = &[
     ("backend", &["\"cpu\"", "\"\"", "0"]),
     ("on_nonfinite", &["\"skip\"", "\"ignore\"", "1"]),
     ("deterministic", &["\"yes\"", "1"]),
+    ("keep_previous_checkpoint", &["\"no\"", "0"]),
     ("driving.env_id", &["\"\"", "\"  \"", "7"]),
     ("driving.vehicles", &["-1", "\"many\""]),
     ("driving.lanes", &["0", "-2"]),

@@ -73,6 +73,10 @@ struct TrainArgs {
     /// --stop-at applies).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "observation", "seed", "config", "run_dir", "set", "backend"])]
     resume: Option<PathBuf>,
+    /// With --resume: continue from the checkpoint before the last (checkpoint.old), when
+    /// the last one is damaged.
+    #[arg(long, requires = "resume")]
+    earlier_checkpoint: bool,
     /// Task name (cartpole-swingup, reacher-easy, cheetah-run, walker-walk, finger-spin,
     /// ball-in-cup-catch, driving).
     #[arg(long)]
@@ -234,7 +238,7 @@ fn preset_config(task: &str, observation: Option<Observation>) -> Result<TrainCo
 
 fn train(args: TrainArgs) -> Result<()> {
     let mut trainer = if let Some(dir) = &args.resume {
-        Trainer::resume(dir)?
+        Trainer::resume_from(dir, args.earlier_checkpoint)?
     } else {
         let task = args.task.as_deref().unwrap_or("cartpole-swingup");
         let mut config = match &args.config {
