@@ -39,6 +39,17 @@ struct HashingRead<R> {
     crc: crc32fast::Hasher,
 }
 
+impl<R: Read> HashingRead<R> {
+    /// Whether the next 4 bytes (not hashed) are the CRC-32 of what was read since the
+    /// last check; the hash restarts for what follows.
+    fn matches_stored_crc(&mut self) -> std::io::Result<bool> {
+        let computed = std::mem::replace(&mut self.crc, crc32fast::Hasher::new()).finalize();
+        let mut stored = [0u8; 4];
+        self.inner.read_exact(&mut stored)?;
+        Ok(u32::from_le_bytes(stored) == computed)
+    }
+}
+
 impl<R: Read> Read for HashingRead<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = self.inner.read(buf)?;
@@ -219,17 +230,14 @@ impl<T: Element> ReplayBuffer<T> {
             )));
         }
         let checked = header.version >= 2;
-        if checked {
-            let computed = std::mem::replace(&mut r.crc, crc32fast::Hasher::new()).finalize();
-            let mut stored = [0u8; 4];
-            r.inner
-                .read_exact(&mut stored)
-                .map_err(|e| format(format!("truncated file ({e})")))?;
-            if u32::from_le_bytes(stored) != computed {
-                return Err(format(
-                    "damaged header: its CRC-32 does not match (nothing was allocated)".into(),
-                ));
-            }
+        if checked
+            && !r
+                .matches_stored_crc()
+                .map_err(|e| format(format!("truncated file ({e})")))?
+        {
+            return Err(format(
+                "damaged header: its CRC-32 does not match (nothing was allocated)".into(),
+            ));
         }
         if header.element != T::NAME {
             return Err(format(format!(
@@ -275,12 +283,10 @@ impl<T: Element> ReplayBuffer<T> {
             *s = u64::from_le_bytes(b.try_into().expect("8-byte chunk"));
         }
         if checked {
-            let computed = std::mem::replace(&mut r.crc, crc32fast::Hasher::new()).finalize();
-            let mut stored = [0u8; 4];
-            r.inner
-                .read_exact(&mut stored)
-                .map_err(|e| format(format!("truncated file ({e})")))?;
-            if u32::from_le_bytes(stored) != computed {
+            if !r
+                .matches_stored_crc()
+                .map_err(|e| format(format!("truncated file ({e})")))?
+            {
                 return Err(format(
                     "damaged: the stored transitions' CRC-32 does not match".into(),
                 ));

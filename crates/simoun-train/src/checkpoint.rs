@@ -409,7 +409,10 @@ mod tests {
             assert!(err.contains("CRC-32"), "byte {at}: {err}");
             flips += 1;
         }
-        eprintln!("state.bin of {} bytes: 7 cuts and {flips} bit flips refused", bytes.len());
+        eprintln!(
+            "state.bin of {} bytes: 7 cuts and {flips} bit flips refused",
+            bytes.len()
+        );
         let mut wrong_magic = bytes.clone();
         wrong_magic[2] ^= 1;
         assert!(
