@@ -239,13 +239,18 @@ pub fn encode_state(state: &TrainState) -> Result<Vec<u8>, String> {
     };
     let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard())
         .map_err(|e| e.to_string())?;
+    Ok(framed(CHECKPOINT_VERSION, &body))
+}
+
+/// `body` behind the header: magic, `version`, length and CRC-32.
+fn framed(version: u32, body: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(HEADER_LEN + body.len());
     bytes.extend_from_slice(&MAGIC);
-    bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&version.to_le_bytes());
     bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
-    bytes.extend_from_slice(&body);
-    Ok(bytes)
+    bytes.extend_from_slice(&crc32fast::hash(body).to_le_bytes());
+    bytes.extend_from_slice(body);
+    bytes
 }
 
 /// Reads `state.bin`'s bytes; the error says what is wrong with them.
@@ -373,12 +378,7 @@ mod tests {
             agent: state.agent.clone(),
         };
         let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard()).unwrap();
-        let mut bytes = MAGIC.to_vec();
-        bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
-        bytes.extend_from_slice(&body);
-        let loaded = decode_state(&bytes).unwrap();
+        let loaded = decode_state(&framed(CHECKPOINT_VERSION, &body)).unwrap();
         assert!(!loaded.config.eval_video, "a missing key takes its default");
         assert_eq!(loaded.config.agent, state.config.agent);
     }
@@ -462,12 +462,7 @@ mod tests {
             bincode::config::standard(),
         )
         .unwrap();
-        let mut bytes = MAGIC.to_vec();
-        bytes.extend_from_slice(&2u32.to_le_bytes());
-        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
-        bytes.extend_from_slice(&body);
-        let loaded = decode_state(&bytes).unwrap();
+        let loaded = decode_state(&framed(2, &body)).unwrap();
         assert_eq!(loaded.version, 2);
         assert!(loaded.agent.generators.is_empty());
         assert_eq!(loaded.agent.modules, a.modules);

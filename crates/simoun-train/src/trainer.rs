@@ -6,7 +6,7 @@ use crate::episode_means::EpisodeMeans;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
 use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
 use crate::progress::Progress;
-use crate::rng::TrainRng;
+use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
 use crate::tensorboard::EventLog;
 use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
@@ -43,10 +43,7 @@ fn enter_mode(config: &TrainConfig) -> Result<()> {
 
 /// The device generator's seed for training episode `episode` (SplitMix64 of both).
 fn device_seed(run_seed: u64, episode: u64) -> u64 {
-    let mut z = run_seed ^ episode.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    splitmix64_mix(run_seed ^ episode.wrapping_mul(SPLITMIX_STEP))
 }
 
 /// The replay of either observation kind.
@@ -344,16 +341,12 @@ impl Trainer {
         self.interrupt = Some(flag);
     }
 
-    /// Whether a stop was asked for.
-    fn interrupted(&self) -> bool {
+    /// Whether a stop was asked for (so the last `run` ended on it rather than at its end
+    /// step).
+    pub fn was_interrupted(&self) -> bool {
         self.interrupt
             .as_ref()
             .is_some_and(|f| f.load(Ordering::Relaxed))
-    }
-
-    /// Whether the last `run` ended on a stop request rather than at its end step.
-    pub fn was_interrupted(&self) -> bool {
-        self.interrupted()
     }
 
     /// The run directory.
@@ -454,7 +447,7 @@ impl Trainer {
             self.run_dir.display()
         );
         self.progress = Some(Progress::new(self.env_step, end));
-        while self.env_step < end && !self.interrupted() {
+        while self.env_step < end && !self.was_interrupted() {
             if self.env_step >= self.next_eval {
                 self.evaluate_and_log()?;
                 self.next_eval += self.config.eval_every;
@@ -517,7 +510,11 @@ impl Trainer {
                 }
                 // The run ends at `end` env steps exactly, even inside an episode (a
                 // resumed run then starts a new one).
-                if step.terminated || step.truncated || self.env_step >= end || self.interrupted() {
+                if step.terminated
+                    || step.truncated
+                    || self.env_step >= end
+                    || self.was_interrupted()
+                {
                     break;
                 }
             }
@@ -563,7 +560,7 @@ impl Trainer {
                 self.checkpoint()?;
             }
         }
-        if self.interrupted() {
+        if self.was_interrupted() {
             self.checkpoint()?;
         }
         if self.env_step >= total && self.next_eval <= self.env_step {
