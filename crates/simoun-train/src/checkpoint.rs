@@ -207,6 +207,75 @@ pub fn save(
     if old.exists() && !state.config.keep_previous_checkpoint {
         std::fs::remove_dir_all(&old).map_err(io(&old))?;
     }
+    if state.config.keep_checkpoint_weights {
+        keep_weights(run_dir, state.env_step)?;
+    }
+    Ok(())
+}
+
+/// Where `keep_checkpoint_weights` keeps the checkpoint of `env_step`'s `state.bin`.
+pub fn kept_weights_path(run_dir: &Path, env_step: u64) -> PathBuf {
+    run_dir
+        .join("checkpoints")
+        .join(format!("env-step-{env_step:09}.bin"))
+}
+
+/// Keeps the current checkpoint's `state.bin` (of `env_step`) under `checkpoints/`: a
+/// hard link where the file system has them (no extra disk until the checkpoint moves
+/// on), a copy elsewhere, swapped in by a rename.
+pub fn keep_weights(run_dir: &Path, env_step: u64) -> Result<(), CheckpointError> {
+    let target = kept_weights_path(run_dir, env_step);
+    let dir = run_dir.join("checkpoints");
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let source = run_dir.join("checkpoint").join("state.bin");
+    let tmp = target.with_extension("bin.new");
+    if tmp.exists() {
+        std::fs::remove_file(&tmp).map_err(io(&tmp))?;
+    }
+    if std::fs::hard_link(&source, &tmp).is_err() {
+        std::fs::copy(&source, &tmp).map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, &target).map_err(io(&target))
+}
+
+/// The env steps and files of the checkpoints kept by `keep_checkpoint_weights`, in
+/// step order.
+pub fn kept_weights(run_dir: &Path) -> Vec<(u64, PathBuf)> {
+    let Ok(entries) = std::fs::read_dir(run_dir.join("checkpoints")) else {
+        return Vec::new();
+    };
+    let mut kept: Vec<(u64, PathBuf)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let step = name.strip_prefix("env-step-")?.strip_suffix(".bin")?;
+            Some((step.parse().ok()?, e.path()))
+        })
+        .collect();
+    kept.sort();
+    kept
+}
+
+/// On resume from the checkpoint of `env_step`: kept checkpoints from after it (of a
+/// branch the resume abandons) go, and its own is kept if a kill came between the
+/// checkpoint and its copy.
+pub fn reconcile_kept_weights(
+    run_dir: &Path,
+    env_step: u64,
+    keep: bool,
+) -> Result<(), CheckpointError> {
+    for (step, path) in kept_weights(run_dir) {
+        if step > env_step {
+            std::fs::remove_file(&path).map_err(io(&path))?;
+        }
+    }
+    if keep
+        && run_dir.join("checkpoint/state.bin").exists()
+        && !kept_weights_path(run_dir, env_step).exists()
+        && load_state(&run_dir.join("checkpoint")).is_ok_and(|s| s.env_step == env_step)
+    {
+        keep_weights(run_dir, env_step)?;
+    }
     Ok(())
 }
 
@@ -222,9 +291,16 @@ pub fn earlier(run_dir: &Path) -> Option<PathBuf> {
 
 /// Reads the state of a checkpoint directory.
 pub fn load_state(dir: &Path) -> Result<TrainState, CheckpointError> {
-    let path = dir.join("state.bin");
-    let bytes = std::fs::read(&path).map_err(io(&path))?;
-    decode_state(&bytes).map_err(|reason| CheckpointError::Format { path, reason })
+    load_state_file(&dir.join("state.bin"))
+}
+
+/// Reads a `state.bin` (of a checkpoint directory, or one kept under `checkpoints/`).
+pub fn load_state_file(path: &Path) -> Result<TrainState, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    decode_state(&bytes).map_err(|reason| CheckpointError::Format {
+        path: path.to_path_buf(),
+        reason,
+    })
 }
 
 /// The bytes of `state.bin` for `state`.

@@ -84,6 +84,10 @@ pub struct TrainConfig {
     /// a damaged last checkpoint leaves one to resume from.
     #[serde(default)]
     pub keep_previous_checkpoint: bool,
+    /// Also keep each checkpoint's `state.bin` (weights, optimizer moments, counters; no
+    /// replay) as `checkpoints/env-step-N.bin`, for `simoun eval --checkpoint N`.
+    #[serde(default)]
+    pub keep_checkpoint_weights: bool,
     /// Run every parallel loop on one thread, so that sums are added in one order: two
     /// runs of one seed, and a killed-and-resumed run, are then bit-identical (at about
     /// half the speed on two cores; docs/reliability.md).
@@ -151,6 +155,7 @@ impl TrainConfig {
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
             keep_previous_checkpoint: false,
+            keep_checkpoint_weights: false,
             deterministic: false,
             agent: AgentConfig::simoun_dmc(3, 84),
         })
@@ -191,6 +196,7 @@ impl TrainConfig {
             backend: "flex".into(),
             on_nonfinite: NonFinitePolicy::Stop,
             keep_previous_checkpoint: false,
+            keep_checkpoint_weights: false,
             deterministic: false,
             agent,
         }

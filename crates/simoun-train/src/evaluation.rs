@@ -1,7 +1,7 @@
 //! Evaluation: episodes with the policy's mean action on seeds of their own, and the
 //! read-only evaluation of a run's checkpoint behind `simoun eval`.
 
-use crate::checkpoint;
+use crate::checkpoint::{self, TrainState};
 use crate::eval_video::EvalVideo;
 use crate::trainer::Trainer;
 use anyhow::{Context, Result, bail};
@@ -104,38 +104,22 @@ pub fn run_episodes(
     })
 }
 
-/// Evaluates the weights of `run_dir`'s last checkpoint for `episodes` episodes, reading
-/// its `state.bin` only: the replay is not loaded and nothing in the run directory is
-/// written, so it can run beside the training process. Returns the outcome and the
-/// checkpoint's env step.
-pub fn evaluate_checkpoint(run_dir: &Path, episodes: usize) -> Result<(EvalOutcome, u64)> {
+/// Evaluates the weights of `run_dir`'s last checkpoint (or, with `at`, of its checkpoint
+/// at that env step: the last one, or one kept by `keep_checkpoint_weights`) for
+/// `episodes` episodes, reading a `state.bin` only: the replay is not loaded and nothing
+/// in the run directory is written, so it can run beside the training process. Returns
+/// the outcome and the checkpoint's env step.
+pub fn evaluate_checkpoint(
+    run_dir: &Path,
+    episodes: usize,
+    at: Option<u64>,
+) -> Result<(EvalOutcome, u64)> {
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    // The trainer may swap a new checkpoint in while we read: look again then.
-    let mut last_error = None;
-    let mut state = None;
-    for _ in 0..3 {
-        let dir = checkpoint::locate(run_dir)
-            .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
-        match checkpoint::load_state(&dir) {
-            Ok(s) => {
-                state = Some(s);
-                break;
-            }
-            Err(checkpoint::CheckpointError::Io { path, source })
-                if source.kind() == std::io::ErrorKind::NotFound =>
-            {
-                last_error = Some(format!("{}: {source}", path.display()));
-            }
-            Err(e) => return Err(e.into()),
-        }
-    }
-    let Some(state) = state else {
-        bail!(
-            "the checkpoint kept moving while it was read ({})",
-            last_error.unwrap_or_default()
-        );
+    let state = match at {
+        Some(step) => state_at(run_dir, step)?,
+        None => last_state(run_dir)?,
     };
     let (mut env, mut agent, _) = Trainer::env_and_agent(&state.config)?;
     agent.restore(&state.agent)?;
@@ -144,6 +128,69 @@ pub fn evaluate_checkpoint(run_dir: &Path, episodes: usize) -> Result<(EvalOutco
         run_episodes(env.as_mut(), &agent, seeds, None)?,
         state.env_step,
     ))
+}
+
+/// The state of the run's last checkpoint, read while the trainer may swap in a new one.
+fn last_state(run_dir: &Path) -> Result<TrainState> {
+    let mut last_error = None;
+    for _ in 0..3 {
+        let dir = checkpoint::locate(run_dir)
+            .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
+        match checkpoint::load_state(&dir) {
+            Ok(s) => return Ok(s),
+            Err(checkpoint::CheckpointError::Io { path, source })
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                last_error = Some(format!("{}: {source}", path.display()));
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    bail!(
+        "the checkpoint kept moving while it was read ({})",
+        last_error.unwrap_or_default()
+    )
+}
+
+/// The state of the run's checkpoint at `env_step`: a kept one, or the last one.
+fn state_at(run_dir: &Path, env_step: u64) -> Result<TrainState> {
+    let kept = checkpoint::kept_weights_path(run_dir, env_step);
+    if kept.exists() {
+        let state = checkpoint::load_state_file(&kept)?;
+        if state.env_step != env_step {
+            bail!(
+                "{}: holds the checkpoint of env step {}, not {env_step}",
+                kept.display(),
+                state.env_step
+            );
+        }
+        return Ok(state);
+    }
+    let last = last_state(run_dir).ok();
+    if let Some(state) = last.as_ref().filter(|s| s.env_step == env_step) {
+        return Ok(state.clone());
+    }
+    let mut steps: Vec<u64> = checkpoint::kept_weights(run_dir)
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect();
+    steps.extend(last.map(|s| s.env_step));
+    steps.sort_unstable();
+    steps.dedup();
+    let listed = if steps.is_empty() {
+        "none".to_string()
+    } else {
+        steps
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    bail!(
+        "{} holds no checkpoint at env step {env_step}; it has: {listed} (runs with \
+         keep_checkpoint_weights = true keep every checkpoint, others only the last)",
+        run_dir.display()
+    )
 }
 
 #[cfg(test)]

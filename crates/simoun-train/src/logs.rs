@@ -1,8 +1,13 @@
 //! CSV logs of a run: `train.csv` (one row per training episode) and `eval.csv` (one row
 //! per evaluation).
+//!
+//! On resume each file is checked before it is cut back to the checkpoint: the header,
+//! every complete row's fields, and the number of rows the checkpoint accounts for. A
+//! damaged or shortened log is an error naming the file and line, never a silently
+//! dropped row; only an unfinished last line (a kill inside a write) is let go.
 
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Header of `train.csv`.
@@ -22,6 +27,44 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
 /// Header of `eval.csv`.
 pub const EVAL_HEADER: &str = "env_step,mean_return,std_return,episodes";
 
+/// A log that cannot be continued: which file, which line, what is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The file's content does not match what the checkpoint says was logged.
+    #[error(
+        "{}{}: {reason}. The checkpoint cannot be continued against it: restore the file \
+         from a copy, or delete it to start the log afresh from the checkpoint's step",
+        path.display(),
+        line.map(|l| format!(" line {l}")).unwrap_or_default()
+    )]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// The line (1-based), when one is to blame.
+        line: Option<usize>,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// What a resumed log must hold: the rows from before the checkpoint, and how many.
+#[derive(Debug, Clone, Copy)]
+pub struct KeepRows {
+    /// Rows whose step (first column) is at or above this were written after the
+    /// checkpoint and are dropped.
+    pub below_step: u64,
+    /// How many rows the checkpoint accounts for below that step.
+    pub count: u64,
+}
+
 /// An append-only CSV file whose first column is the env step.
 pub struct CsvLog {
     path: PathBuf,
@@ -29,42 +72,46 @@ pub struct CsvLog {
 }
 
 impl CsvLog {
-    /// Opens `path` for appending, writing `header` if the file is new. On resume, rows
-    /// whose step is not below `keep_below` (written after the checkpoint) are dropped
-    /// first, so a killed run never logs a step twice; without it (a new run) the file is
-    /// started afresh.
-    pub fn open(path: &Path, header: &str, keep_below: Option<u64>) -> std::io::Result<Self> {
-        if let Some(limit) = keep_below
-            && path.exists()
-        {
-            let kept: Vec<String> = BufReader::new(File::open(path)?)
-                .lines()
-                .collect::<Result<Vec<_>, _>>()?
-                .into_iter()
-                .enumerate()
-                .filter(|(i, line)| {
-                    *i == 0
-                        || line
-                            .split(',')
-                            .next()
-                            .and_then(|s| s.parse::<u64>().ok())
-                            .is_some_and(|step| step < limit)
-                })
-                .map(|(_, l)| l)
-                .collect();
-            let tmp = path.with_extension("csv.partial");
-            std::fs::write(&tmp, kept.join("\n") + "\n")?;
-            std::fs::rename(&tmp, path)?;
-        }
-        // A new run (no `keep_below`) starts the file afresh: rows of an earlier attempt
-        // that died before its first checkpoint are not this run's.
-        if keep_below.is_none() && path.exists() {
-            std::fs::remove_file(path)?;
+    /// Opens `path` for appending, writing `header` if the file is new. On resume
+    /// (`keep` given) the file is checked and cut back to the rows before the checkpoint,
+    /// so a killed run never logs a step twice (a deleted log starts afresh); without it
+    /// (a new run) the file is started afresh.
+    pub fn open(path: &Path, header: &str, keep: Option<KeepRows>) -> Result<Self, LogError> {
+        let io = |source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        match keep {
+            Some(keep) if path.exists() => {
+                let bytes = std::fs::read(path).map_err(io)?;
+                let kept = kept_rows(path, &bytes, header, keep)?;
+                let tmp = path.with_extension("csv.partial");
+                let mut text = String::with_capacity(bytes.len());
+                text.push_str(header);
+                text.push('\n');
+                for row in kept {
+                    text.push_str(&row);
+                    text.push('\n');
+                }
+                std::fs::write(&tmp, text).map_err(|source| LogError::Io {
+                    path: tmp.clone(),
+                    source,
+                })?;
+                std::fs::rename(&tmp, path).map_err(io)?;
+            }
+            // A new run starts the file afresh: rows of an earlier attempt that died
+            // before its first checkpoint are not this run's.
+            None if path.exists() => std::fs::remove_file(path).map_err(io)?,
+            _ => {}
         }
         let new = !path.exists();
-        let mut file = OpenOptions::new().create(true).append(true).open(path)?;
+        let mut file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(io)?;
         if new {
-            writeln!(file, "{header}")?;
+            writeln!(file, "{header}").map_err(io)?;
         }
         Ok(Self {
             path: path.to_path_buf(),
@@ -73,15 +120,104 @@ impl CsvLog {
     }
 
     /// Appends one row and flushes it.
-    pub fn row(&mut self, fields: &[String]) -> std::io::Result<()> {
-        writeln!(self.file, "{}", fields.join(","))?;
-        self.file.flush()
+    pub fn row(&mut self, fields: &[String]) -> Result<(), LogError> {
+        writeln!(self.file, "{}", fields.join(","))
+            .and_then(|()| self.file.flush())
+            .map_err(|source| LogError::Io {
+                path: self.path.clone(),
+                source,
+            })
     }
 
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path
     }
+}
+
+/// The rows of a log's `bytes` to keep on resume, checked against `header` and `keep`.
+fn kept_rows(
+    path: &Path,
+    bytes: &[u8],
+    header: &str,
+    keep: KeepRows,
+) -> Result<Vec<String>, LogError> {
+    let damaged = |line: Option<usize>, reason: String| LogError::Damaged {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
+    let mut lines: Vec<&[u8]> = bytes.split(|&b| b == b'\n').collect();
+    // The piece after the last newline: empty, or a row whose write a kill cut short.
+    // Such a row is never one the checkpoint accounts for (rows are written before the
+    // checkpoint of their step), so it goes; a short count below catches the rest.
+    lines.pop();
+    let Some((first, rows)) = lines.split_first() else {
+        return Err(damaged(Some(1), "empty: no header line".into()));
+    };
+    let columns = header.split(',').count();
+    // A log begun by an earlier build may lack columns added since at its end; its rows
+    // get empty cells for them.
+    let found = std::str::from_utf8(first).unwrap_or("");
+    let missing = if found == header {
+        0
+    } else if !found.is_empty() && header.starts_with(&format!("{found},")) {
+        columns - found.split(',').count()
+    } else {
+        return Err(damaged(
+            Some(1),
+            format!("the header is not this log's (expected `{header}`)"),
+        ));
+    };
+    let mut kept = Vec::new();
+    let mut last_step = 0u64;
+    for (i, raw) in rows.iter().enumerate() {
+        let line = Some(i + 2);
+        let text = std::str::from_utf8(raw).map_err(|_| damaged(line, "not UTF-8 text".into()))?;
+        let fields: Vec<&str> = text.split(',').collect();
+        if fields.len() + missing != columns {
+            return Err(damaged(
+                line,
+                format!(
+                    "{} fields where the header has {}",
+                    fields.len(),
+                    columns - missing
+                ),
+            ));
+        }
+        let step: u64 = fields[0]
+            .parse()
+            .map_err(|_| damaged(line, format!("`{}` is not an env step", fields[0])))?;
+        if step < last_step {
+            return Err(damaged(
+                line,
+                format!("env step {step} comes after env step {last_step}"),
+            ));
+        }
+        last_step = step;
+        if let Some(bad) = fields[1..]
+            .iter()
+            .find(|f| !f.is_empty() && f.parse::<f64>().is_err())
+        {
+            return Err(damaged(line, format!("`{bad}` is not a number")));
+        }
+        if step < keep.below_step {
+            kept.push(format!("{text}{}", ",".repeat(missing)));
+        }
+    }
+    if kept.len() as u64 != keep.count {
+        return Err(damaged(
+            None,
+            format!(
+                "{} rows before env step {}, but the checkpoint accounts for {} (the file was \
+                 cut short or edited)",
+                kept.len(),
+                keep.below_step,
+                keep.count
+            ),
+        ));
+    }
+    Ok(kept)
 }
 
 /// A float for a CSV cell; empty when absent.

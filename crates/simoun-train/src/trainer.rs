@@ -4,7 +4,7 @@ use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{NonFinitePolicy, ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
-use crate::logs::{CsvLog, EVAL_HEADER, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
+use crate::logs::{CsvLog, EVAL_HEADER, KeepRows, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
 use crate::progress::Progress;
 use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
 use crate::tensorboard::EventLog;
@@ -122,7 +122,8 @@ pub fn pixel_tensors(
 }
 
 /// The state size and action size of an environment.
-fn dims(env: &dyn Env) -> (usize, usize) {
+/// The state size (0 for pixels) and the action size of `env`.
+pub(crate) fn dims(env: &dyn Env) -> (usize, usize) {
     let spec = env.spec();
     let state = match spec.observation {
         simoun_envs::ObservationKind::State { dim } => dim,
@@ -153,6 +154,36 @@ pub struct Trainer {
     interrupt: Option<Arc<AtomicBool>>,
     /// The progress display of the current `run` (`None` outside it: plain lines).
     progress: Option<Progress>,
+}
+
+/// On resume: the run directory's `config.toml` must still be the checkpoint's config
+/// (a run's config cannot change midway; an edit would otherwise be silently ignored). A
+/// deleted one is written again from the checkpoint.
+fn check_run_config(run_dir: &Path, config: &TrainConfig) -> Result<()> {
+    let path = run_dir.join("config.toml");
+    if !path.exists() {
+        std::fs::write(&path, config.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
+        return Ok(());
+    }
+    let again = "the checkpoint holds the run's config: delete the file to have it written \
+                 again from the checkpoint, or start a new run (--run-dir) for another config";
+    let found = TrainConfig::from_file(&path).map_err(|e| anyhow::anyhow!("{e}; {again}"))?;
+    if &found != config {
+        let expected = config.to_toml();
+        let written = found.to_toml();
+        let line = written
+            .lines()
+            .zip(expected.lines())
+            .find(|(a, b)| a != b)
+            .map(|(a, b)| format!("`{a}` where the checkpoint has `{b}`"))
+            .unwrap_or_else(|| "a table differs".into());
+        bail!(
+            "{}: not the config of the run's checkpoint: {line}; {again}",
+            path.display()
+        );
+    }
+    Ok(())
 }
 
 impl Trainer {
@@ -242,6 +273,12 @@ impl Trainer {
             }
         };
         let config = state.config.clone();
+        check_run_config(run_dir, &config)?;
+        checkpoint::reconcile_kept_weights(
+            run_dir,
+            state.env_step,
+            config.keep_checkpoint_weights,
+        )?;
         enter_mode(&config)?;
         // (The device's generator cannot be saved: `run` re-seeds it at every episode.)
         let (env, mut agent, _) = Self::env_and_agent(&config)?;
@@ -272,12 +309,18 @@ impl Trainer {
             train_log: CsvLog::open(
                 &run_dir.join("train.csv"),
                 TRAIN_HEADER,
-                Some(state.env_step + 1),
+                Some(KeepRows {
+                    below_step: state.env_step + 1,
+                    count: state.episode,
+                }),
             )?,
             eval_log: CsvLog::open(
                 &run_dir.join("eval.csv"),
                 EVAL_HEADER,
-                Some(state.next_eval),
+                Some(KeepRows {
+                    below_step: state.next_eval,
+                    count: state.next_eval / config.eval_every,
+                }),
             )?,
             // TensorBoard drops the killed process's events from the same step on.
             events: EventLog::create(run_dir, Some(state.env_step + 1))?,

@@ -28,6 +28,7 @@ const BAD: &[(&str, &[&str])] = &[
     ("on_nonfinite", &["\"skip\"", "\"ignore\"", "1"]),
     ("deterministic", &["\"yes\"", "1"]),
     ("keep_previous_checkpoint", &["\"no\"", "0"]),
+    ("keep_checkpoint_weights", &["\"yes\"", "1"]),
     ("driving.env_id", &["\"\"", "\"  \"", "7"]),
     ("driving.vehicles", &["-1", "\"many\""]),
     ("driving.lanes", &["0", "-2"]),

@@ -103,3 +103,88 @@ fn eval_leaves_the_run_directory_byte_identical() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(out_file);
 }
+
+/// The fingerprint `simoun eval` prints.
+fn fingerprint(out: &std::process::Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+        .rsplit("weights fingerprint ")
+        .next()
+        .unwrap()
+        .trim()
+        .to_string()
+}
+
+#[test]
+fn eval_reads_an_earlier_kept_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("simoun-eval-kept-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let trained = simoun(&[
+        "train",
+        "--observation",
+        "state",
+        "--run-dir",
+        d,
+        "--set",
+        "total_env_steps=3000",
+        "--set",
+        "init_env_steps=1000",
+        "--set",
+        "checkpoint_every=1000",
+        "--set",
+        "eval_episodes=1",
+        "--set",
+        "agent.hidden_dim=16",
+        "--set",
+        "keep_checkpoint_weights=true",
+    ]);
+    assert!(
+        trained.status.success(),
+        "{}",
+        String::from_utf8_lossy(&trained.stderr)
+    );
+    let kept: Vec<u64> = simoun_train::checkpoint::kept_weights(&dir)
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect();
+    assert_eq!(kept, [1000, 2000, 3000]);
+    let before = snapshot(&dir);
+    let last = dir.join("checkpoint/state.bin");
+    let kept_last = simoun_train::checkpoint::kept_weights_path(&dir, 3000);
+    assert!(
+        before[&last] == before[&kept_last],
+        "the last one is kept as it is"
+    );
+
+    let at = |step: &str| simoun(&["eval", d, "--episodes", "1", "--checkpoint", step]);
+    let first = at("1000");
+    assert!(String::from_utf8_lossy(&first.stdout).contains("at env step 1000"));
+    let plain = simoun(&["eval", d, "--episodes", "1"]);
+    assert_eq!(fingerprint(&at("3000")), fingerprint(&plain));
+    assert_ne!(
+        fingerprint(&first),
+        fingerprint(&plain),
+        "the weights at 1000 are not the last ones"
+    );
+    assert_ne!(fingerprint(&at("2000")), fingerprint(&first));
+
+    let missing = at("1500");
+    assert!(!missing.status.success());
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        stderr.contains("no checkpoint at env step 1500") && stderr.contains("1000, 2000, 3000"),
+        "{stderr}"
+    );
+    let after = snapshot(&dir);
+    assert!(
+        before == after,
+        "eval --checkpoint changed the run directory"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

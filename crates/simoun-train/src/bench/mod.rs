@@ -2,10 +2,12 @@
 
 mod env_steps;
 mod replay;
+mod state_update;
 mod update;
 
 pub use env_steps::{EnvBenchArgs, bench_env};
 pub use replay::{ReplayBenchArgs, bench_replay};
+pub use state_update::{StateUpdateBenchArgs, bench_state_update};
 pub use update::{UpdateBenchArgs, bench_update};
 
 /// Median of a non-empty list.

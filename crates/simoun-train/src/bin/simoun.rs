@@ -5,7 +5,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use simoun_nn::InteractionKind;
 use simoun_train::bench::{
-    EnvBenchArgs, ReplayBenchArgs, UpdateBenchArgs, bench_env, bench_replay, bench_update,
+    EnvBenchArgs, ReplayBenchArgs, StateUpdateBenchArgs, UpdateBenchArgs, bench_env, bench_replay,
+    bench_state_update, bench_update,
 };
 use simoun_train::evaluation::evaluate_checkpoint;
 use simoun_train::trainer::available_backends;
@@ -27,7 +28,7 @@ enum Command {
     /// Train Simoun (pixels, the default) or plain SAC (state) with the paper's settings
     /// (docs/commands.md lists every config key), or continue a run with --resume.
     Train(TrainArgs),
-    /// Evaluate a run's last checkpoint with the mean action.
+    /// Evaluate a run's last checkpoint (or an earlier kept one) with the mean action.
     Eval(EvalArgs),
     /// Benchmarks, each measured side by side with its reference (docs/performance.md).
     Bench {
@@ -112,6 +113,10 @@ struct EvalArgs {
     /// Evaluation episodes.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
     episodes: u64,
+    /// Evaluate the checkpoint at this env step instead of the last one (a run keeps its
+    /// earlier checkpoints with `keep_checkpoint_weights = true`).
+    #[arg(long, value_name = "ENV_STEP")]
+    checkpoint: Option<u64>,
     /// Also write the result as CSV (`env_step,mean_return,std_return,episodes` and one
     /// row) to this file, which must be outside the run directory.
     #[arg(long, value_name = "FILE")]
@@ -150,7 +155,8 @@ enum BenchPart {
         #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
         skip_update: bool,
     },
-    /// One encoder step and one full Simoun update per CPU backend, next to PyTorch.
+    /// One encoder step and one full Simoun update per CPU backend, next to PyTorch; with
+    /// `--observation state`, one state-vector SAC update and one action instead.
     Update(UpdateArgs),
 }
 
@@ -166,7 +172,17 @@ enum BenchInteraction {
 
 #[derive(Args, Debug)]
 struct UpdateArgs {
-    /// Batch sizes of the full update, comma-separated.
+    /// Pixels (the full Simoun update) or state (plain SAC on state vectors: one update and
+    /// one action at batch 1).
+    #[arg(long, value_enum, default_value_t = Observation::Pixels)]
+    observation: Observation,
+    /// With `--observation state`: the task whose state and action sizes are used.
+    #[arg(long, default_value = "walker-walk")]
+    task: String,
+    /// With `--observation state`: hidden units of the actor's and critics' MLPs.
+    #[arg(long, default_value_t = 1024)]
+    hidden: usize,
+    /// Batch sizes of the full update, comma-separated (state: the first).
     #[arg(
         long,
         value_delimiter = ',',
@@ -180,9 +196,10 @@ struct UpdateArgs {
     /// Frame height and width.
     #[arg(long, default_value_t = 84)]
     size: usize,
-    /// Timed repetitions after two warm-ups (the median is printed).
-    #[arg(long, default_value_t = 3)]
-    repeats: usize,
+    /// Timed repetitions after the warm-ups (the median is printed) [default: 3 for
+    /// pixels, 20 update pairs for state].
+    #[arg(long)]
+    repeats: Option<usize>,
     /// Whole measurements run in turn (median over rounds, each ratio's range).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     rounds: u64,
@@ -305,7 +322,8 @@ fn eval(args: EvalArgs) -> Result<()> {
             );
         }
     }
-    let (outcome, env_step) = evaluate_checkpoint(&args.run_dir, args.episodes as usize)?;
+    let (outcome, env_step) =
+        evaluate_checkpoint(&args.run_dir, args.episodes as usize, args.checkpoint)?;
     let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
     println!(
         "eval {} at env step {env_step}: return {mean:.1} +- {std:.1} over {n} episodes (mean action); weights fingerprint {:016x}",
@@ -361,11 +379,24 @@ fn bench(part: BenchPart) -> Result<()> {
                     available_backends().join(", ")
                 );
             }
+            if a.observation == Observation::State {
+                return bench_state_update(&StateUpdateBenchArgs {
+                    task: a.task,
+                    batch: a.batch[0],
+                    hidden: a.hidden,
+                    repeats: a.repeats.unwrap_or(20),
+                    rounds: a.rounds as usize,
+                    backend: a.backend,
+                    skip_reference: a.skip_reference,
+                    python,
+                    root,
+                });
+            }
             bench_update(&UpdateBenchArgs {
                 batches: a.batch,
                 encoder_batch: a.encoder_batch,
                 size: a.size,
-                repeats: a.repeats,
+                repeats: a.repeats.unwrap_or(3),
                 rounds: a.rounds as usize,
                 slow_references: a.slow_references,
                 only_default: a.only_default,
