@@ -99,7 +99,7 @@ impl Agent {
     ) -> CriticSideLosses {
         // L_Q: clipped double Q against the momentum critic.
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
-        let next_pi = self.actor.sample(l.next_online.state.clone());
+        let next_pi = self.untracked_policy(l.next_online.state.clone());
         let (tq1, tq2) = self
             .target_critic
             .forward(l.next_target.state.clone(), next_pi.action);

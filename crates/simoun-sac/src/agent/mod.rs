@@ -27,7 +27,7 @@ use simoun_losses::{
     ContrastiveConfig, CuriosityConfig, CuriosityKind, IntrinsicScale, RewardModel, TransitionModel,
 };
 use simoun_nn::{
-    Actor, ActorConfig, DualPathConfig, DualPathEncoder, TwinCritic, TwinCriticConfig,
+    Actor, ActorConfig, DualPathConfig, DualPathEncoder, PolicySample, TwinCritic, TwinCriticConfig,
 };
 
 /// What one update measured (for the training log).
@@ -257,16 +257,47 @@ impl Agent {
         }
     }
 
+    /// A policy sample that no backward will follow (acting, the critic's target), not
+    /// recorded for one: burn's autodiff keeps graphs that never see a backward until a
+    /// sweep at a later backward, and every sweep walks all it keeps, so recorded actions
+    /// slowed each update more the longer a run went (issue 17).
+    pub(super) fn untracked_policy(&self, state: Tensor<2>) -> PolicySample {
+        self.actor.clone().no_grad().sample(state)
+    }
+
     /// An action for one observation (`[1, k, 3, H, W]` or `[1, 1, 1, 1, S]`): a sample
     /// from the policy, or its mean when `deterministic` (evaluation).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
         let state = self.encode(obs, Encoder::OnlineUntracked).state;
-        let pi = self.actor.sample(state);
+        let pi = self.untracked_policy(state);
         let a = if deterministic {
             pi.mean_action
         } else {
             pi.action
         };
         a.into_data().try_to_vec::<f32>().expect("f32 action")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Acting and the critic's target leave nothing in burn's autodiff graph, where the
+    /// actor itself does record: the test would see a return of the slow-down.
+    #[test]
+    fn acting_records_no_autodiff_graph() {
+        let device = Device::flex().autodiff();
+        let agent = Agent::new(AgentConfig::state_sac(), 5, 2, &device, 0).unwrap();
+        let state = Tensor::<2>::ones([3, 5], &device);
+        assert!(
+            agent.actor.sample(state.clone()).action.is_tracked(),
+            "the actor's parameters are tracked, so a plain sample records"
+        );
+        let pi = agent.untracked_policy(state);
+        assert!(!pi.action.is_tracked() && !pi.log_prob.is_tracked());
+        let obs = agent.obs_tensor_state(&[0.1, 0.2, 0.3, 0.4, 0.5]);
+        let encoded = agent.encode(obs, latents::Encoder::OnlineUntracked).state;
+        assert!(!agent.untracked_policy(encoded).mean_action.is_tracked());
     }
 }

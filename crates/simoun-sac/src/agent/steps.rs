@@ -4,6 +4,7 @@ use super::Agent;
 use super::finite::NonFiniteLoss;
 use super::losses::CriticSideLosses;
 use crate::soft_update::soft_update;
+use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Gradients, Tensor};
 
@@ -28,7 +29,9 @@ impl Agent {
     pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Result<f32, NonFiniteLoss> {
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
         let pi = self.actor.sample(state.clone());
-        let (q1, q2) = self.critic.forward(state, pi.action);
+        // The critic only passes the gradient on to the action: its own weight gradients
+        // would be dropped, so they are not computed.
+        let (q1, q2) = self.critic.clone().no_grad().forward(state, pi.action);
         let actor_loss = (pi.log_prob.clone() * alpha - q1.min_pair(q2)).mean();
         let alpha_loss = self
             .temperature
