@@ -1,5 +1,5 @@
 //! The host dense layer equals burn's `linear`, forward and all three gradients, on every
-//! CPU backend, for the FC head's long input and for small shapes.
+//! CPU backend, for the FC head's long input, the MLP heads' wide layers and small shapes.
 
 #![allow(deprecated)]
 
@@ -10,8 +10,16 @@ use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
 use simoun_kernels::dense::dense;
 
-/// `(rows, inputs, outputs)`: a head at DMControl size, a ragged split, a tiny layer.
-const CASES: [(usize, usize, usize); 3] = [(4, 39_200, 50), (3, 5_001, 7), (2, 3, 2)];
+/// `(rows, inputs, outputs)`: a head at DMControl size, a ragged split, a tiny layer, the
+/// MLP heads' hidden layer (wide: the transposed products) and their first layer on a
+/// state vector.
+const CASES: [(usize, usize, usize); 5] = [
+    (4, 39_200, 50),
+    (3, 5_001, 7),
+    (2, 3, 2),
+    (128, 1024, 1024),
+    (128, 30, 1024),
+];
 
 #[test]
 fn forward_and_gradients_equal_burns_linear() {

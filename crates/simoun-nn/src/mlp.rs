@@ -6,6 +6,7 @@ use burn::module::Module;
 use burn::nn::Linear;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use simoun_kernels::dense::dense;
 
 /// Builds an [`Mlp`].
 #[derive(Config, Debug)]
@@ -43,7 +44,10 @@ impl Mlp {
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let last = self.layers.len() - 1;
         self.layers.iter().enumerate().fold(x, |x, (i, layer)| {
-            let y = layer.forward(x);
+            let y = match &layer.bias {
+                Some(b) => dense(x, layer.weight.val(), b.val()),
+                None => layer.forward(x),
+            };
             if i < last { relu(y) } else { y }
         })
     }

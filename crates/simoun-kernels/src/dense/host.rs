@@ -5,7 +5,7 @@
 //! forward pass splits the long input dimension across threads and sums the partial
 //! products; both gradients have a long side of their own and let the GEMM split it.
 
-use crate::host_gemm::{Parallelism, matmul};
+use crate::host_gemm::{Parallelism, matmul, matmul_strided};
 use crate::host_tensor::zeros;
 use rayon::prelude::*;
 
@@ -20,6 +20,13 @@ pub struct DenseGeometry {
     pub outputs: usize,
 }
 
+/// Outputs from which a layer counts as wide (the MLP heads' 1024): the GEMM's own split
+/// over the outputs then keeps every thread busy, and each product runs transposed
+/// (`y^T = W^T x^T`, `dX^T = W dY^T`, `dW^T = dY^T x`), which lets the GEMM read the
+/// weight in place as the column-major operand instead of packing it: 10-30% faster at
+/// `[128, 1024] x [1024, 1024]` on this project's CPU (docs/performance.md).
+pub const WIDE_OUTPUT: usize = 256;
+
 /// Input features per parallel partial product: enough work per task to amortise its
 /// own `rows x outputs` buffer, enough tasks to keep every thread busy.
 fn block(g: &DenseGeometry) -> usize {
@@ -30,6 +37,21 @@ fn block(g: &DenseGeometry) -> usize {
 /// `x W + b`, `[rows, outputs]`.
 pub fn forward(g: &DenseGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
+    if n >= WIDE_OUTPUT {
+        let mut y: Vec<f32> = bias.iter().copied().cycle().take(rows * n).collect();
+        matmul_strided(
+            (n, rows, k),
+            &mut y,
+            (1, n),
+            true,
+            weight,
+            (1, n),
+            x,
+            (1, k),
+            Parallelism::Rayon(0),
+        );
+        return y;
+    }
     let block = block(g);
     let mut y = (0..k.div_ceil(block))
         .into_par_iter()
@@ -65,6 +87,20 @@ pub fn forward(g: &DenseGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Ve
 pub fn input_grad(g: &DenseGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
     let mut dx = zeros(rows * k);
+    if n >= WIDE_OUTPUT {
+        matmul_strided(
+            (k, rows, n),
+            &mut dx,
+            (1, k),
+            false,
+            weight,
+            (n, 1),
+            dy,
+            (1, n),
+            Parallelism::Rayon(0),
+        );
+        return dx;
+    }
     matmul(
         (rows, k, n),
         &mut dx,
@@ -82,16 +118,30 @@ pub fn input_grad(g: &DenseGeometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
 pub fn weight_and_bias_grad(g: &DenseGeometry, x: &[f32], dy: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
     let mut dw = zeros(k * n);
-    matmul(
-        (k, n, rows),
-        &mut dw,
-        false,
-        x,
-        (1, k),
-        dy,
-        (n, 1),
-        Parallelism::Rayon(0),
-    );
+    if n >= WIDE_OUTPUT {
+        matmul_strided(
+            (n, k, rows),
+            &mut dw,
+            (1, n),
+            false,
+            dy,
+            (1, n),
+            x,
+            (k, 1),
+            Parallelism::Rayon(0),
+        );
+    } else {
+        matmul(
+            (k, n, rows),
+            &mut dw,
+            false,
+            x,
+            (1, k),
+            dy,
+            (n, 1),
+            Parallelism::Rayon(0),
+        );
+    }
     let mut db = vec![0.0f32; n];
     for row in dy.chunks(n) {
         db.iter_mut().zip(row).for_each(|(d, v)| *d += v);
@@ -124,14 +174,15 @@ mod tests {
         y
     }
 
-    fn geometries() -> [DenseGeometry; 3] {
+    fn geometries() -> [DenseGeometry; 4] {
         let g = |rows, inputs, outputs| DenseGeometry {
             rows,
             inputs,
             outputs,
         };
-        // One block, several blocks with a ragged last one, and a single output.
-        [g(3, 7, 5), g(4, 3_001, 6), g(2, 1_100, 1)]
+        // One block, several blocks with a ragged last one, a single output, and a wide
+        // layer (the transposed products).
+        [g(3, 7, 5), g(4, 3_001, 6), g(2, 1_100, 1), g(5, 33, 300)]
     }
 
     #[test]
