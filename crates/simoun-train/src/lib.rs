@@ -13,6 +13,7 @@ pub mod presets;
 pub mod progress;
 pub mod rng;
 pub mod tensorboard;
+pub mod thread_pool;
 pub mod trainer;
 
 pub use config::{ConfigError, NonFinitePolicy, ObservationMode, TrainConfig};

@@ -22,25 +22,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// In deterministic mode, makes rayon's global pool one thread (before any parallel work,
-/// or it is too late to choose).
-fn enter_mode(config: &TrainConfig) -> Result<()> {
-    if !config.deterministic {
-        return Ok(());
-    }
-    let built = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build_global();
-    if built.is_err() && rayon::current_num_threads() != 1 {
-        bail!(
-            "deterministic = true needs a one-thread pool, but this process already runs {} \
-             threads (start the run in a process of its own)",
-            rayon::current_num_threads()
-        );
-    }
-    Ok(())
-}
-
 /// The device generator's seed for training episode `episode` (SplitMix64 of both).
 fn device_seed(run_seed: u64, episode: u64) -> u64 {
     splitmix64_mix(run_seed ^ episode.wrapping_mul(SPLITMIX_STEP))
@@ -190,7 +171,7 @@ impl Trainer {
     /// Starts a new run in `run_dir` (which must not hold a checkpoint).
     pub fn new(config: TrainConfig, run_dir: &Path) -> Result<Self> {
         config.validate()?;
-        enter_mode(&config)?;
+        crate::thread_pool::configure(config.deterministic)?;
         if checkpoint::locate(run_dir).is_some() {
             bail!(
                 "{} already holds a run: resume it with --resume {0}, or choose another --run-dir",
@@ -279,7 +260,7 @@ impl Trainer {
             state.env_step,
             config.keep_checkpoint_weights,
         )?;
-        enter_mode(&config)?;
+        crate::thread_pool::configure(config.deterministic)?;
         // (The device's generator cannot be saved: `run` re-seeds it at every episode.)
         let (env, mut agent, _) = Self::env_and_agent(&config)?;
         agent.restore(&state.agent)?;

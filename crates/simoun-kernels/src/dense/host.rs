@@ -38,7 +38,10 @@ fn block(g: &DenseGeometry) -> usize {
 pub fn forward(g: &DenseGeometry, x: &[f32], weight: &[f32], bias: &[f32]) -> Vec<f32> {
     let (rows, n, k) = (g.rows, g.outputs, g.inputs);
     if n >= WIDE_OUTPUT {
-        let mut y: Vec<f32> = bias.iter().copied().cycle().take(rows * n).collect();
+        let mut y = Vec::with_capacity(rows * n);
+        for _ in 0..rows {
+            y.extend_from_slice(bias);
+        }
         matmul_strided(
             (n, rows, k),
             &mut y,

@@ -308,6 +308,7 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
+    simoun_train::thread_pool::configure(false)?;
     if let Some(out) = &args.out {
         let run = std::fs::canonicalize(&args.run_dir)
             .with_context(|| format!("{}", args.run_dir.display()))?;
@@ -343,6 +344,8 @@ fn eval(args: EvalArgs) -> Result<()> {
 }
 
 fn bench(part: BenchPart) -> Result<()> {
+    // The pool training runs with, so the bench times what training runs.
+    simoun_train::thread_pool::configure(false)?;
     let root = repo_root()?;
     let python = root.join(".venv/bin/python");
     match part {
