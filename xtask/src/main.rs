@@ -3,8 +3,10 @@
 //! xtask links nothing native, so it builds on a machine that has never seen MuJoCo; it
 //! prepares `.venv` and `.deps/mujoco` and only then builds the crates that link them.
 
+mod experiment;
 mod plot;
 mod setup;
+mod sweep;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -38,6 +40,12 @@ enum XCommand {
     Bench(PassThrough),
     /// Learning curves (SVG) and a per-seed summary from runs' eval.csv (no setup needed).
     Plot(plot::PlotArgs),
+    /// An experiment's runs (`experiments/NAME.toml`): `plan` lists them, `run` runs the
+    /// unfinished ones here (docs/experiments.md).
+    Sweep {
+        #[command(subcommand)]
+        command: sweep::SweepCommand,
+    },
 }
 
 /// Arguments handed on unchanged (`--help` included, so the command behind answers it).
@@ -53,6 +61,12 @@ fn main() -> Result<()> {
         return plot::run(args);
     }
     let layout = setup::Layout::discover()?;
+    if let XCommand::Sweep {
+        command: sweep::SweepCommand::Plan(args),
+    } = &cli.command
+    {
+        return sweep::plan(&layout.root, args);
+    }
     setup::ensure(&layout)?;
     let (command, rest) = match cli.command {
         XCommand::Setup => return Ok(()),
@@ -67,7 +81,10 @@ fn main() -> Result<()> {
         XCommand::Train(p) => ("train", p.args),
         XCommand::Eval(p) => ("eval", p.args),
         XCommand::Bench(p) => ("bench", p.args),
-        XCommand::Plot(_) => unreachable!("handled before setup"),
+        XCommand::Sweep {
+            command: sweep::SweepCommand::Run { sweep, jobs },
+        } => return sweep::run(&layout.root, &sweep, jobs, &cargo()),
+        XCommand::Plot(_) | XCommand::Sweep { .. } => unreachable!("handled before setup"),
     };
     setup::run(
         Command::new(cargo())

@@ -1,0 +1,295 @@
+//! `cargo xtask sweep plan|run EXP`: the runs of an experiment, and running them locally,
+//! N processes at a time with the cores split between them. Finished runs are skipped and
+//! interrupted ones resumed from their checkpoints, so a sweep can be stopped and started
+//! again at any moment.
+
+use crate::experiment::{Experiment, Run, RunStatus};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+/// `sweep` subcommands.
+#[derive(clap::Subcommand, Debug)]
+pub enum SweepCommand {
+    /// Print each run of the experiment, its directory, what a sweep would do with it
+    /// (start, resume, or nothing: finished) and its command.
+    Plan(SweepArgs),
+    /// Run the experiment's unfinished runs here, `--jobs` at a time.
+    Run {
+        #[command(flatten)]
+        sweep: SweepArgs,
+        /// Runs at a time; the cores are split between them (RAYON_NUM_THREADS).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+        jobs: u64,
+    },
+}
+
+/// What every sweep subcommand takes.
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// An experiment name (`experiments/NAME.toml`) or file.
+    experiment: String,
+    /// Where the run directories go: `RUNS/EXP/VARIANT/TASK/seed-N`.
+    #[arg(long, default_value = "runs", value_name = "RUNS")]
+    runs: PathBuf,
+}
+
+/// The experiment and its runs.
+fn load(root: &Path, args: &SweepArgs) -> Result<(Experiment, Vec<Run>)> {
+    let experiment = Experiment::load(&Experiment::resolve(root, &args.experiment))?;
+    let runs_root = if args.runs.is_absolute() {
+        args.runs.clone()
+    } else {
+        root.join(&args.runs)
+    };
+    let runs = experiment.runs(&runs_root);
+    Ok((experiment, runs))
+}
+
+/// `sweep plan`.
+pub fn plan(root: &Path, args: &SweepArgs) -> Result<()> {
+    let (experiment, runs) = load(root, args)?;
+    println!(
+        "{}: {} ({} runs: {} variants x {} tasks x {} seeds, {} env steps each)",
+        experiment.name,
+        experiment.description,
+        runs.len(),
+        experiment.variants.len(),
+        experiment.tasks.len(),
+        experiment.seeds.len(),
+        experiment.env_steps
+    );
+    for run in &runs {
+        let status = RunStatus::of(run);
+        println!("{:<9} {}", status.label(), run.dir.display());
+        let command = match status {
+            RunStatus::New => format!("simoun train {}", run.train_args.join(" ")),
+            RunStatus::Interrupted => format!("simoun train --resume {}", run.dir.display()),
+            RunStatus::Finished => continue,
+        };
+        println!("          {command}");
+    }
+    Ok(())
+}
+
+/// A run in progress.
+struct Running {
+    run: Run,
+    child: Child,
+    log: PathBuf,
+}
+
+/// `sweep run`: builds `simoun` once, then keeps `jobs` runs going until every run is
+/// finished or has failed.
+pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> {
+    let (experiment, runs) = load(root, args)?;
+    let todo: Vec<Run> = runs
+        .into_iter()
+        .filter(|r| RunStatus::of(r) != RunStatus::Finished)
+        .collect();
+    println!(
+        "sweep {}: {} runs to start or resume, {jobs} at a time",
+        experiment.name,
+        todo.len()
+    );
+    if todo.is_empty() {
+        return Ok(());
+    }
+    // SIMOUN_BIN: a `simoun` built elsewhere (or a stand-in, in the tests).
+    let simoun = match std::env::var_os("SIMOUN_BIN") {
+        Some(bin) => PathBuf::from(bin),
+        None => {
+            crate::setup::run(Command::new(cargo).current_dir(root).args([
+                "build",
+                "--release",
+                "-p",
+                "simoun-train",
+                "--bin",
+                "simoun",
+            ]))?;
+            root.join("target/release/simoun")
+        }
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / jobs as usize).max(1);
+    let mut queue = todo.into_iter();
+    let mut running: Vec<Running> = Vec::new();
+    let mut failed: Vec<(Run, PathBuf)> = Vec::new();
+    let mut done = 0;
+    let mut stopped = 0;
+    loop {
+        while running.len() < jobs as usize {
+            let Some(run) = queue.next() else { break };
+            running.push(start(&simoun, run, threads)?);
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(status) = running[i].child.try_wait()? {
+                let r = running.swap_remove(i);
+                if status.success() && RunStatus::of(&r.run) == RunStatus::Finished {
+                    done += 1;
+                    println!("finished  {}", r.run.dir.display());
+                } else if status.success() {
+                    // SIGTERM or Ctrl-C: the run wrote a checkpoint and exited 0.
+                    stopped += 1;
+                    println!("stopped   {} (it resumes next time)", r.run.dir.display());
+                } else {
+                    println!(
+                        "FAILED    {} ({status}); its log: {}",
+                        r.run.dir.display(),
+                        r.log.display()
+                    );
+                    failed.push((r.run, r.log));
+                }
+            } else {
+                i += 1;
+            }
+        }
+    }
+    println!(
+        "sweep {}: {done} finished, {stopped} stopped, {} failed",
+        experiment.name,
+        failed.len()
+    );
+    if !failed.is_empty() {
+        bail!(
+            "{} runs failed (their logs are named above); `cargo xtask sweep run {}` again \
+             resumes them",
+            failed.len(),
+            args.experiment
+        );
+    }
+    Ok(())
+}
+
+/// Starts (or resumes) one run, its output going to `RUN_DIR.log`.
+fn start(simoun: &Path, run: Run, threads: usize) -> Result<Running> {
+    let status = RunStatus::of(&run);
+    if let Some(parent) = run.dir.parent() {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let log = run.dir.with_extension("log");
+    let out = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log)
+        .with_context(|| format!("opening {}", log.display()))?;
+    let mut command = Command::new(simoun);
+    command.arg("train");
+    match status {
+        RunStatus::Interrupted => {
+            command.arg("--resume").arg(&run.dir);
+        }
+        _ => {
+            command.args(&run.train_args);
+        }
+    }
+    command
+        .env("RAYON_NUM_THREADS", threads.to_string())
+        .stdin(Stdio::null())
+        .stdout(out.try_clone()?)
+        .stderr(out);
+    let child = command
+        .spawn()
+        .with_context(|| format!("starting {}", simoun.display()))?;
+    println!("{:<9} {}", status.label(), run.dir.display());
+    Ok(Running { run, child, log })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    /// A stand-in for `simoun train`: records its arguments, and for a new run writes a
+    /// checkpoint and an evaluation at the budget (a resumed one too), except for seed 9,
+    /// which fails.
+    const STAND_IN: &str = r#"#!/bin/sh
+echo "$@" >> "$SWEEP_CALLS"
+dir=""
+prev=""
+for a in "$@"; do
+  if [ "$prev" = "--run-dir" ] || [ "$prev" = "--resume" ]; then dir="$a"; fi
+  if [ "$prev" = "--seed" ] && [ "$a" = "9" ]; then exit 3; fi
+  prev="$a"
+done
+mkdir -p "$dir/checkpoint"
+: > "$dir/checkpoint/state.bin"
+printf 'env_step,mean_return,std_return,episodes
+0,1,0,1
+2000,5,0,1
+' > "$dir/eval.csv"
+"#;
+
+    #[test]
+    fn a_sweep_skips_finished_runs_resumes_interrupted_ones_and_names_failures() {
+        let base = std::env::temp_dir().join(format!("xtask-sweep-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        std::fs::create_dir_all(base.join("experiments")).unwrap();
+        let bin = base.join("simoun");
+        std::fs::write(&bin, STAND_IN).unwrap();
+        std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let calls = base.join("calls.txt");
+        let text = "description = \"t\"\ntasks = [\"cartpole-swingup\"]\nseeds = [1, 2]\n\
+                    observation = \"state\"\nenv_steps = 2000\n[[variants]]\nname = \"a\"\n";
+        std::fs::write(base.join("experiments/t.toml"), text).unwrap();
+        // SAFETY (env): this crate's tests touch no other variable and read these only here.
+        unsafe {
+            std::env::set_var("SIMOUN_BIN", &bin);
+            std::env::set_var("SWEEP_CALLS", &calls);
+        }
+        let args = SweepArgs {
+            experiment: "t".into(),
+            runs: base.join("runs"),
+        };
+        run(&base, &args, 2, "cargo").unwrap();
+        let first = std::fs::read_to_string(&calls).unwrap();
+        assert_eq!(first.lines().count(), 2, "both runs started: {first}");
+        assert!(
+            first
+                .lines()
+                .all(|l| l.starts_with("train --task cartpole-swingup"))
+        );
+
+        run(&base, &args, 2, "cargo").unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&calls).unwrap(),
+            first,
+            "finished runs are not started again"
+        );
+
+        let seed2 = base.join("runs/t/a/cartpole-swingup/seed-2");
+        std::fs::write(
+            seed2.join("eval.csv"),
+            "env_step,mean_return,std_return,episodes\n0,1,0,1\n",
+        )
+        .unwrap();
+        run(&base, &args, 1, "cargo").unwrap();
+        let third = std::fs::read_to_string(&calls).unwrap();
+        let last = third.lines().last().unwrap();
+        assert_eq!(
+            last,
+            format!("train --resume {}", seed2.display()),
+            "{third}"
+        );
+
+        let failing = SweepArgs {
+            experiment: base.join("experiments/f.toml").display().to_string(),
+            runs: base.join("runs"),
+        };
+        std::fs::write(
+            base.join("experiments/f.toml"),
+            text.replace("[1, 2]", "[9]"),
+        )
+        .unwrap();
+        let err = run(&base, &failing, 1, "cargo").unwrap_err().to_string();
+        assert!(err.contains("1 runs failed"), "{err}");
+        let _ = std::fs::remove_dir_all(&base);
+    }
+}
