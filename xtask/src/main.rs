@@ -6,6 +6,7 @@
 mod experiment;
 mod plot;
 mod setup;
+mod slurm;
 mod sweep;
 
 use anyhow::Result;
@@ -41,7 +42,7 @@ enum XCommand {
     /// Learning curves (SVG) and a per-seed summary from runs' eval.csv (no setup needed).
     Plot(plot::PlotArgs),
     /// An experiment's runs (`experiments/NAME.toml`): `plan` lists them, `run` runs the
-    /// unfinished ones here (docs/experiments.md).
+    /// unfinished ones here, `slurm` submits them as a job array (docs/experiments.md).
     Sweep {
         #[command(subcommand)]
         command: sweep::SweepCommand,
@@ -84,6 +85,9 @@ fn main() -> Result<()> {
         XCommand::Sweep {
             command: sweep::SweepCommand::Run { sweep, jobs },
         } => return sweep::run(&layout.root, &sweep, jobs, &cargo()),
+        XCommand::Sweep {
+            command: sweep::SweepCommand::Slurm { sweep, options },
+        } => return sweep::slurm(&layout.root, &sweep, &options, &cargo()).map(drop),
         XCommand::Plot(_) | XCommand::Sweep { .. } => unreachable!("handled before setup"),
     };
     setup::run(

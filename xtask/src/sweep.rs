@@ -23,6 +23,14 @@ pub enum SweepCommand {
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
         jobs: u64,
     },
+    /// Write a manifest and an `sbatch --array` script of the unfinished runs (one array
+    /// task each, resuming from its checkpoint when requeued) and submit it.
+    Slurm {
+        #[command(flatten)]
+        sweep: SweepArgs,
+        #[command(flatten)]
+        options: crate::slurm::SlurmOptions,
+    },
 }
 
 /// What every sweep subcommand takes.
@@ -35,16 +43,53 @@ pub struct SweepArgs {
     runs: PathBuf,
 }
 
+impl SweepArgs {
+    /// The root of the run directories, absolute.
+    fn runs_root(&self, root: &Path) -> PathBuf {
+        if self.runs.is_absolute() {
+            self.runs.clone()
+        } else {
+            root.join(&self.runs)
+        }
+    }
+}
+
 /// The experiment and its runs.
 fn load(root: &Path, args: &SweepArgs) -> Result<(Experiment, Vec<Run>)> {
     let experiment = Experiment::load(&Experiment::resolve(root, &args.experiment))?;
-    let runs_root = if args.runs.is_absolute() {
-        args.runs.clone()
-    } else {
-        root.join(&args.runs)
-    };
-    let runs = experiment.runs(&runs_root);
+    let runs = experiment.runs(&args.runs_root(root));
     Ok((experiment, runs))
+}
+
+/// The `simoun` binary: `SIMOUN_BIN` (one built elsewhere, or a stand-in in the tests),
+/// or the release build, built now.
+fn simoun_binary(root: &Path, cargo: &str, build: bool) -> Result<PathBuf> {
+    if let Some(bin) = std::env::var_os("SIMOUN_BIN") {
+        return Ok(PathBuf::from(bin));
+    }
+    if build {
+        crate::setup::run(Command::new(cargo).current_dir(root).args([
+            "build",
+            "--release",
+            "-p",
+            "simoun-train",
+            "--bin",
+            "simoun",
+        ]))?;
+    }
+    Ok(root.join("target/release/simoun"))
+}
+
+/// `sweep slurm`.
+pub fn slurm(
+    root: &Path,
+    args: &SweepArgs,
+    options: &crate::slurm::SlurmOptions,
+    cargo: &str,
+) -> Result<crate::slurm::Submission> {
+    let (experiment, runs) = load(root, args)?;
+    let simoun = simoun_binary(root, cargo, !options.dry_run)?;
+    crate::slurm::submit(&experiment, runs, &args.runs_root(root), &simoun, options)
 }
 
 /// `sweep plan`.
