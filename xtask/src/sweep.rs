@@ -141,21 +141,7 @@ pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> 
     if todo.is_empty() {
         return Ok(());
     }
-    // SIMOUN_BIN: a `simoun` built elsewhere (or a stand-in, in the tests).
-    let simoun = match std::env::var_os("SIMOUN_BIN") {
-        Some(bin) => PathBuf::from(bin),
-        None => {
-            crate::setup::run(Command::new(cargo).current_dir(root).args([
-                "build",
-                "--release",
-                "-p",
-                "simoun-train",
-                "--bin",
-                "simoun",
-            ]))?;
-            root.join("target/release/simoun")
-        }
-    };
+    let simoun = simoun_binary(root, cargo, true)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs as usize).max(1);
     let mut queue = todo.into_iter();
