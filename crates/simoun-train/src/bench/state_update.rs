@@ -2,7 +2,7 @@
 //! three linear layers, hidden 1024, batch 128) and one action at batch 1, per CPU backend,
 //! next to the PyTorch reference (`bench/python/sac_state_update.py`) run in the same call.
 
-use super::median;
+use super::{median, ratio_over_rounds, reference_json};
 use crate::config::TrainConfig;
 use crate::trainer::{dims, make_env};
 use anyhow::{Context, Result};
@@ -115,7 +115,8 @@ fn time_backend(
 /// The reference's medians, or why it could not run.
 fn pytorch(args: &StateUpdateBenchArgs, dims: (usize, usize)) -> Result<(Timing, String), String> {
     let script = args.root.join("bench/python/sac_state_update.py");
-    let out = Command::new(&args.python)
+    let mut command = Command::new(&args.python);
+    command
         .arg(&script)
         .args(["--obs-dim", &dims.0.to_string()])
         .args(["--action-dim", &dims.1.to_string()])
@@ -123,22 +124,9 @@ fn pytorch(args: &StateUpdateBenchArgs, dims: (usize, usize)) -> Result<(Timing,
         .args(["--batch", &args.batch.to_string()])
         .args(["--repeats", &args.repeats.to_string()])
         .args(["--capacity", &CAPACITY.to_string()])
-        .env_remove("GLIBC_TUNABLES")
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", args.python.display()))?;
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        if err.contains("No module named 'torch'") {
-            return Err(
-                "torch is not installed: .venv/bin/pip install -r requirements/bench.txt".into(),
-            );
-        }
-        return Err(format!("{} failed:\n{err}", script.display()));
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or_default();
-    let v: serde_json::Value = serde_json::from_str(line)
-        .map_err(|e| format!("unreadable reference output `{line}`: {e}"))?;
+        .env_remove("GLIBC_TUNABLES");
+    let v = reference_json(&mut command, &args.python, &script)?;
+    let line = v.to_string();
     let ms = |k: &str| {
         v.get(k)
             .and_then(|x| x.as_f64())
@@ -151,19 +139,6 @@ fn pytorch(args: &StateUpdateBenchArgs, dims: (usize, usize)) -> Result<(Timing,
         },
         format!("PyTorch {}, {} threads", v["torch"], v["threads"]),
     ))
-}
-
-/// `median (lo-hi)` of ours over the reference's, round by round.
-fn ratio(pairs: &[(f64, f64)]) -> String {
-    let r: Vec<f64> = pairs.iter().map(|(a, b)| a / b).collect();
-    let (lo, hi) = r
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-    if r.len() == 1 {
-        format!("{:.2}", r[0])
-    } else {
-        format!("{:.2} ({lo:.2}-{hi:.2})", median(r.clone()))
-    }
 }
 
 /// Runs every backend and the reference `rounds` times and prints the table.
@@ -227,12 +202,12 @@ pub fn bench_state_update(args: &StateUpdateBenchArgs) -> Result<()> {
                 b.to_string()
             };
             let r = if reference.len() == rounds {
-                let pairs: Vec<(f64, f64)> = ours[i]
+                let pairs: Vec<(f64, Option<f64>)> = ours[i]
                     .iter()
                     .zip(&reference)
-                    .map(|(o, r)| (pick(o), pick(r)))
+                    .map(|(o, r)| (pick(o), Some(pick(r))))
                     .collect();
-                ratio(&pairs)
+                ratio_over_rounds(&pairs)
             } else {
                 "-".into()
             };

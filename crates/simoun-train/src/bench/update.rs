@@ -2,7 +2,7 @@
 //! one full Simoun update (Eq. 2 with every loss on), per CPU backend and convolution,
 //! next to the PyTorch reference (`bench/python/simoun_update.py`) run in the same call.
 
-use super::median;
+use super::{median, ratio_over_rounds, reference_json};
 use crate::allocator::GLIBC_TUNABLES;
 use crate::trainer::pixel_tensors;
 use anyhow::{Context, Result};
@@ -243,7 +243,7 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
     } else {
         command.env_remove("GLIBC_TUNABLES");
     }
-    let out = command
+    command
         .arg(&script)
         .args(["--size", &args.size.to_string()])
         .args(["--repeats", &args.repeats.to_string()])
@@ -251,21 +251,8 @@ fn pytorch(args: &UpdateBenchArgs, our_malloc: bool) -> Result<serde_json::Value
         .args(["--device", &args.reference_device])
         .args(["--interaction", interaction_name(args.interaction)])
         .arg("--batches")
-        .args(&batches)
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", args.python.display()))?;
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        if err.contains("No module named 'torch'") {
-            return Err(
-                "torch is not installed: .venv/bin/pip install -r requirements/bench.txt".into(),
-            );
-        }
-        return Err(format!("{} failed:\n{err}", script.display()));
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or_default();
-    serde_json::from_str(line).map_err(|e| format!("unreadable reference output `{line}`: {e}"))
+        .args(&batches);
+    reference_json(&mut command, &args.python, &script)
 }
 
 /// The module's name as the config and the reference spell it.
@@ -369,26 +356,6 @@ fn rows(args: &UpdateBenchArgs) -> Vec<Row> {
             })
         })
         .collect()
-}
-
-/// The median ratio over rounds, and its range when there are several rounds.
-fn ratio_over_rounds(pairs: &[(f64, Option<f64>)]) -> String {
-    let ratios: Vec<f64> = pairs
-        .iter()
-        .filter_map(|&(ms, t)| t.map(|t| ms / t))
-        .collect();
-    if ratios.len() < pairs.len() || ratios.is_empty() {
-        return "-".to_string();
-    }
-    let (lo, hi) = ratios
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(lo, hi), &r| (lo.min(r), hi.max(r)));
-    let mid = median(ratios.clone());
-    if ratios.len() == 1 {
-        format!("{mid:.2}")
-    } else {
-        format!("{mid:.2} ({lo:.2}-{hi:.2})")
-    }
 }
 
 /// Runs every measurement `rounds` times and prints the table with ratios to PyTorch.
