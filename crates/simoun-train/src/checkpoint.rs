@@ -208,7 +208,7 @@ pub fn save(
         std::fs::remove_dir_all(&old).map_err(io(&old))?;
     }
     if state.config.keep_checkpoint_weights {
-        keep_weights(run_dir, state.env_step)?;
+        keep_weights(run_dir, &current, state.env_step)?;
     }
     Ok(())
 }
@@ -220,14 +220,18 @@ pub fn kept_weights_path(run_dir: &Path, env_step: u64) -> PathBuf {
         .join(format!("env-step-{env_step:09}.bin"))
 }
 
-/// Keeps the current checkpoint's `state.bin` (of `env_step`) under `checkpoints/`: a
-/// hard link where the file system has them (no extra disk until the checkpoint moves
-/// on), a copy elsewhere, swapped in by a rename.
-pub fn keep_weights(run_dir: &Path, env_step: u64) -> Result<(), CheckpointError> {
+/// Keeps the `state.bin` of checkpoint directory `checkpoint` (of `env_step`) under
+/// `checkpoints/`: a hard link where the file system has them (no extra disk until the
+/// checkpoint moves on), a copy elsewhere, swapped in by a rename.
+pub fn keep_weights(
+    run_dir: &Path,
+    checkpoint: &Path,
+    env_step: u64,
+) -> Result<(), CheckpointError> {
     let target = kept_weights_path(run_dir, env_step);
     let dir = run_dir.join("checkpoints");
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    let source = run_dir.join("checkpoint").join("state.bin");
+    let source = checkpoint.join("state.bin");
     let tmp = target.with_extension("bin.new");
     if tmp.exists() {
         std::fs::remove_file(&tmp).map_err(io(&tmp))?;
@@ -256,11 +260,12 @@ pub fn kept_weights(run_dir: &Path) -> Vec<(u64, PathBuf)> {
     kept
 }
 
-/// On resume from the checkpoint of `env_step`: kept checkpoints from after it (of a
-/// branch the resume abandons) go, and its own is kept if a kill came between the
-/// checkpoint and its copy.
+/// On resume from checkpoint directory `resumed` (of `env_step`): kept checkpoints from
+/// after it (of a branch the resume abandons) go, and its own is kept if a kill came
+/// between the checkpoint and its copy.
 pub fn reconcile_kept_weights(
     run_dir: &Path,
+    resumed: &Path,
     env_step: u64,
     keep: bool,
 ) -> Result<(), CheckpointError> {
@@ -269,12 +274,8 @@ pub fn reconcile_kept_weights(
             std::fs::remove_file(&path).map_err(io(&path))?;
         }
     }
-    if keep
-        && run_dir.join("checkpoint/state.bin").exists()
-        && !kept_weights_path(run_dir, env_step).exists()
-        && load_state(&run_dir.join("checkpoint")).is_ok_and(|s| s.env_step == env_step)
-    {
-        keep_weights(run_dir, env_step)?;
+    if keep && !kept_weights_path(run_dir, env_step).exists() {
+        keep_weights(run_dir, resumed, env_step)?;
     }
     Ok(())
 }
@@ -499,6 +500,33 @@ mod tests {
         let mut future = bytes;
         future[8] = 4;
         assert!(decode_state(&future).unwrap_err().contains("format 4"));
+    }
+
+    #[test]
+    fn a_resume_drops_later_kept_weights_and_keeps_its_own() {
+        let run = std::env::temp_dir().join(format!("simoun-kept-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&run);
+        let resumed = run.join("checkpoint.old");
+        std::fs::create_dir_all(&resumed).unwrap();
+        std::fs::write(resumed.join("state.bin"), b"the state of 2000").unwrap();
+        std::fs::create_dir_all(run.join("checkpoints")).unwrap();
+        std::fs::write(kept_weights_path(&run, 1000), b"1000").unwrap();
+        std::fs::write(kept_weights_path(&run, 3000), b"3000").unwrap();
+        reconcile_kept_weights(&run, &resumed, 2000, true).unwrap();
+        let steps: Vec<u64> = kept_weights(&run).into_iter().map(|(s, _)| s).collect();
+        assert_eq!(steps, [1000, 2000], "3000 was of the abandoned branch");
+        assert_eq!(
+            std::fs::read(kept_weights_path(&run, 2000)).unwrap(),
+            b"the state of 2000"
+        );
+        reconcile_kept_weights(&run, &resumed, 1000, false).unwrap();
+        let steps: Vec<u64> = kept_weights(&run).into_iter().map(|(s, _)| s).collect();
+        assert_eq!(
+            steps,
+            [1000],
+            "without keep_checkpoint_weights nothing is added"
+        );
+        let _ = std::fs::remove_dir_all(run);
     }
 
     #[test]

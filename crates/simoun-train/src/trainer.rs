@@ -257,6 +257,7 @@ impl Trainer {
         check_run_config(run_dir, &config)?;
         checkpoint::reconcile_kept_weights(
             run_dir,
+            &dir,
             state.env_step,
             config.keep_checkpoint_weights,
         )?;
