@@ -2,6 +2,9 @@
 //! `--resume` names the damage and offers the earlier one rather than guessing, and
 //! `--earlier-checkpoint` continues from it.
 
+mod common;
+
+use common::state_run;
 use simoun_train::checkpoint::{load_state, locate};
 use std::process::Command;
 
@@ -10,25 +13,19 @@ fn resume_offers_the_earlier_checkpoint_when_the_last_is_damaged() {
     let dir = std::env::temp_dir().join(format!("simoun-damaged-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let simoun = || Command::new(env!("CARGO_BIN_EXE_simoun"));
-    let trained = simoun()
-        .args(["train", "--observation", "state", "--run-dir"])
-        .arg(&dir)
-        .args([
-            "--set",
+    let trained = state_run(
+        &dir,
+        &[
             "total_env_steps=3000",
-            "--set",
             "init_env_steps=1000",
-            "--set",
             "eval_episodes=1",
-            "--set",
             "checkpoint_every=1000",
-            "--set",
             "keep_previous_checkpoint=true",
-            "--set",
             "agent.hidden_dim=16",
-        ])
-        .output()
-        .unwrap();
+        ],
+    )
+    .output()
+    .unwrap();
     assert!(trained.status.success());
     assert_eq!(
         load_state(&dir.join("checkpoint.old")).unwrap().env_step,

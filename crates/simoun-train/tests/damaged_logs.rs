@@ -3,9 +3,11 @@
 //! names the damaged file (and line), or the damage lay only in rows written after the
 //! checkpoint, and the resumed logs are exactly those of an undamaged resume.
 
+mod common;
+
+use common::state_run;
 use simoun_train::{TrainConfig, Trainer};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// A generator for the damage: SplitMix64 from a fixed seed.
 struct Draws(u64);
@@ -36,34 +38,21 @@ fn copy_dir(from: &Path, to: &Path) {
 /// A state run stopped at env step 3000 whose checkpoint is put back to the one of 2000,
 /// so that its train.csv holds a row written after the checkpoint, as a killed run's does.
 fn run_with_rows_after_its_checkpoint(dir: &Path) {
-    let trained = Command::new(env!("CARGO_BIN_EXE_simoun"))
-        .args([
-            "train",
-            "--observation",
-            "state",
-            "--stop-at",
-            "3000",
-            "--run-dir",
-        ])
-        .arg(dir)
-        .args([
-            "--set",
+    let trained = state_run(
+        dir,
+        &[
             "total_env_steps=4000",
-            "--set",
             "init_env_steps=1000",
-            "--set",
             "eval_episodes=1",
-            "--set",
             "eval_every=1000",
-            "--set",
             "checkpoint_every=1000",
-            "--set",
             "keep_previous_checkpoint=true",
-            "--set",
             "agent.hidden_dim=16",
-        ])
-        .output()
-        .unwrap();
+        ],
+    )
+    .args(["--stop-at", "3000"])
+    .output()
+    .unwrap();
     assert!(
         trained.status.success(),
         "{}",

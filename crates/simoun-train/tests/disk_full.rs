@@ -4,6 +4,9 @@
 //! and once on a real small file system: a tmpfs mounted for the test where it may be
 //! (as root), skipped with the reason printed elsewhere.
 
+mod common;
+
+use common::state_run;
 use simoun_train::Trainer;
 use simoun_train::checkpoint::{load_state, locate};
 use std::path::{Path, PathBuf};
@@ -13,24 +16,19 @@ use std::process::Command;
 fn a_failed_checkpoint_write_keeps_the_previous_checkpoint() {
     let dir = std::env::temp_dir().join(format!("simoun-diskfull-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_simoun"))
-        .env("SIMOUN_CHECKPOINT_FAIL_AT", "2")
-        .args(["train", "--observation", "state", "--run-dir"])
-        .arg(&dir)
-        .args([
-            "--set",
+    let out = state_run(
+        &dir,
+        &[
             "total_env_steps=5000",
-            "--set",
             "init_env_steps=1000",
-            "--set",
             "eval_episodes=1",
-            "--set",
             "checkpoint_every=1000",
-            "--set",
             "agent.hidden_dim=16",
-        ])
-        .output()
-        .expect("run simoun");
+        ],
+    )
+    .env("SIMOUN_CHECKPOINT_FAIL_AT", "2")
+    .output()
+    .expect("run simoun");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "the run stops: {stderr}");
     assert!(
@@ -111,25 +109,21 @@ fn bytes_under(dir: &Path) -> u64 {
 }
 
 fn train(run_dir: &Path, total: u64) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_simoun"))
-        .args(["train", "--observation", "state", "--run-dir"])
-        .arg(run_dir)
-        .args([
-            "--set",
-            &format!("total_env_steps={total}"),
-            "--set",
+    let total = format!("total_env_steps={total}");
+    state_run(
+        run_dir,
+        &[
+            &total,
             "init_env_steps=1000",
-            "--set",
             "eval_episodes=1",
-            "--set",
             "checkpoint_every=1000",
             // Weights large enough (about 3 MB with the Adam moments) that the checkpoint
             // and not the logs meets the end of the disk.
-            "--set",
             "agent.hidden_dim=256",
-        ])
-        .output()
-        .expect("run simoun")
+        ],
+    )
+    .output()
+    .expect("run simoun")
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! `simoun eval RUN_DIR` evaluates the checkpoint's weights without touching the run:
 //! every file in the run directory is byte-identical afterwards, and none is added.
 
+mod common;
+
+use common::state_run;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -35,21 +38,17 @@ fn eval_leaves_the_run_directory_byte_identical() {
     let out_file = std::env::temp_dir().join(format!("simoun-eval-ro-{}.csv", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().unwrap();
-    let trained = simoun(&[
-        "train",
-        "--observation",
-        "state",
-        "--run-dir",
-        d,
-        "--set",
-        "total_env_steps=2000",
-        "--set",
-        "init_env_steps=1000",
-        "--set",
-        "eval_episodes=1",
-        "--set",
-        "agent.hidden_dim=16",
-    ]);
+    let trained = state_run(
+        &dir,
+        &[
+            "total_env_steps=2000",
+            "init_env_steps=1000",
+            "eval_episodes=1",
+            "agent.hidden_dim=16",
+        ],
+    )
+    .output()
+    .expect("run simoun");
     assert!(
         trained.status.success(),
         "{}",
@@ -125,25 +124,19 @@ fn eval_reads_an_earlier_kept_checkpoint() {
     let dir = std::env::temp_dir().join(format!("simoun-eval-kept-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().unwrap();
-    let trained = simoun(&[
-        "train",
-        "--observation",
-        "state",
-        "--run-dir",
-        d,
-        "--set",
-        "total_env_steps=3000",
-        "--set",
-        "init_env_steps=1000",
-        "--set",
-        "checkpoint_every=1000",
-        "--set",
-        "eval_episodes=1",
-        "--set",
-        "agent.hidden_dim=16",
-        "--set",
-        "keep_checkpoint_weights=true",
-    ]);
+    let trained = state_run(
+        &dir,
+        &[
+            "total_env_steps=3000",
+            "init_env_steps=1000",
+            "checkpoint_every=1000",
+            "eval_episodes=1",
+            "agent.hidden_dim=16",
+            "keep_checkpoint_weights=true",
+        ],
+    )
+    .output()
+    .expect("run simoun");
     assert!(
         trained.status.success(),
         "{}",
