@@ -5,11 +5,15 @@
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 
-/// One variant of an experiment: a name and the `--set` overrides that make it.
+/// One variant of an experiment: a name, an agent preset and the `--set` overrides that
+/// make it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Variant {
     /// Its directory name and label.
     pub name: String,
+    /// The agent preset (`configs/agents/NAME.toml`, `simoun train --agent`); `None`:
+    /// the task preset's Simoun.
+    pub agent: Option<String>,
     /// `key=value` overrides, as `simoun train --set` takes them.
     pub set: Vec<String>,
 }
@@ -160,9 +164,23 @@ impl Experiment {
                 let t = v
                     .as_table()
                     .with_context(|| format!("variants[{i}]: expected a table"))?;
-                if let Some(unknown) = t.keys().find(|k| !["name", "set"].contains(&k.as_str())) {
-                    bail!("variants[{i}]: unknown field `{unknown}` (expected name, set)");
+                if let Some(unknown) = t
+                    .keys()
+                    .find(|k| !["name", "agent", "set"].contains(&k.as_str()))
+                {
+                    bail!("variants[{i}]: unknown field `{unknown}` (expected name, agent, set)");
                 }
+                let agent = match t.get("agent") {
+                    None => None,
+                    Some(a) => Some(
+                        a.as_str()
+                            .filter(|a| !a.is_empty())
+                            .with_context(|| {
+                                format!("variants[{i}]: field `agent`: expected a preset name, found {a}")
+                            })?
+                            .to_string(),
+                    ),
+                };
                 let name = t.get("name").and_then(|n| n.as_str()).with_context(|| {
                     format!("variants[{i}]: field `name` (a string) is missing")
                 })?;
@@ -178,6 +196,7 @@ impl Experiment {
                 }
                 Ok(Variant {
                     name: name.to_string(),
+                    agent,
                     set: strings(t, "set", false)
                         .map_err(|e| anyhow::anyhow!("variants[{i}]: {e}"))?,
                 })
@@ -235,6 +254,10 @@ impl Experiment {
                         "--run-dir".to_string(),
                         dir.display().to_string(),
                     ];
+                    if let Some(agent) = &variant.agent {
+                        args.push("--agent".to_string());
+                        args.push(agent.clone());
+                    }
                     let mut set = vec![format!("total_env_steps={}", self.env_steps)];
                     if let Some(every) = self.eval_every {
                         set.push(format!("eval_every={every}"));

@@ -18,6 +18,9 @@ pub enum Augmentation {
     Conv,
     /// Shift or conv, chosen at random for each batch.
     Mixed,
+    /// CURL's random crop: each view a random window of frames stored larger than the
+    /// encoder's input.
+    Crop,
 }
 
 /// Random shift on host bytes: `frames` is `[B, k, 3, H, W]` u8; each sample's whole stack
@@ -51,6 +54,36 @@ pub fn random_shift(
     out
 }
 
+/// A window of every sample of `frames` (`[B, k, 3, hs, ws]` u8) at `[h, w]`: each
+/// sample's whole stack at one offset, drawn uniformly in `[0, hs - h] x [0, ws - w]`
+/// (CURL's random crop), or the center (`rng = None`: acting and evaluation).
+pub fn crop(
+    frames: &[u8],
+    batch: usize,
+    [hs, ws]: [usize; 2],
+    [h, w]: [usize; 2],
+    mut rng: Option<&mut dyn rand::RngCore>,
+) -> Vec<u8> {
+    assert!(h <= hs && w <= ws, "a {h}x{w} crop of {hs}x{ws} frames");
+    let per_sample = frames.len() / batch;
+    let planes = per_sample / (hs * ws);
+    let mut out = Vec::with_capacity(batch * planes * h * w);
+    for b in 0..batch {
+        let (top, left) = match rng.as_deref_mut() {
+            Some(rng) => (rng.random_range(0..=hs - h), rng.random_range(0..=ws - w)),
+            None => ((hs - h) / 2, (ws - w) / 2),
+        };
+        for p in 0..planes {
+            let base = b * per_sample + p * hs * ws;
+            for y in top..top + h {
+                let row = base + y * ws + left;
+                out.extend_from_slice(&frames[row..row + w]);
+            }
+        }
+    }
+    out
+}
+
 /// Random convolution: one 3x3, 3-to-3-channel filter with Xavier-normal weights, drawn
 /// from `rng`, applied (padding 1) to every frame of `[B, k, 3, H, W]` with the
 /// convolution `choice`.
@@ -74,4 +107,48 @@ fn rand_distr_normal(std: f32) -> impl Distribution<f32> {
         let u1 = u1.max(f32::MIN_POSITIVE);
         std * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f32::consts::PI * u2).cos()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// Every cropped sample is the window of its own stack at one offset within range
+    /// (all planes alike); offsets vary between samples; the center crop is centered.
+    #[test]
+    fn crop_takes_one_window_per_sample() {
+        let (batch, planes, hs, ws, h, w) = (16, 6, 12, 10, 8, 7);
+        let frames: Vec<u8> = (0..batch * planes * hs * ws)
+            .map(|i| (i * 7 % 251) as u8)
+            .collect();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let out = crop(&frames, batch, [hs, ws], [h, w], Some(&mut rng));
+        assert_eq!(out.len(), batch * planes * h * w);
+        let at =
+            |b: usize, p: usize, y: usize, x: usize| frames[((b * planes + p) * hs + y) * ws + x];
+        let mut offsets = std::collections::HashSet::new();
+        for b in 0..batch {
+            let sample = &out[b * planes * h * w..(b + 1) * planes * h * w];
+            let found: Vec<(usize, usize)> = (0..=hs - h)
+                .flat_map(|t| (0..=ws - w).map(move |l| (t, l)))
+                .filter(|&(t, l)| {
+                    (0..planes).all(|p| {
+                        (0..h).all(|y| {
+                            (0..w).all(|x| sample[(p * h + y) * w + x] == at(b, p, t + y, l + x))
+                        })
+                    })
+                })
+                .collect();
+            assert_eq!(found.len(), 1, "sample {b} is one window of its stack");
+            offsets.insert(found[0]);
+        }
+        assert!(offsets.len() > 4, "offsets vary: {offsets:?}");
+        let center = crop(&frames, 1, [hs, ws], [h, w], None);
+        assert_eq!(center[0], at(0, 0, (hs - h) / 2, (ws - w) / 2));
+        assert_eq!(
+            center[h * w - 1],
+            at(0, 0, (hs - h) / 2 + h - 1, (ws - w) / 2 + w - 1)
+        );
+    }
 }

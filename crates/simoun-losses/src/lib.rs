@@ -8,7 +8,7 @@ pub mod latent_model;
 pub mod reward;
 pub mod transition;
 
-pub use augment::{Augmentation, random_conv, random_shift};
+pub use augment::{Augmentation, crop, random_conv, random_shift};
 pub use contrastive::{Contrastive, ContrastiveConfig, Similarity};
 pub use curiosity::{
     Curiosity, CuriosityConfig, CuriosityErrors, CuriosityInputs, CuriosityKind, CuriosityScale,

@@ -6,6 +6,10 @@
 //! a [`fusion`] joins the two 50-d features into the state. [`Actor`] and [`TwinCritic`] are
 //! SAC's heads on that state.
 //!
+//! [`single_path`] holds the encodings the paper compares the dual path with (stacked
+//! frames, individual frames, Flare's latent flow, either path alone), which the baseline
+//! agents use; [`PixelEncoder`] is either kind.
+//!
 //! The layers run through `simoun-kernels`' dispatch functions: host ops with our own
 //! backward on flex and ndarray, burn's ops elsewhere. This crate holds networks only.
 
@@ -17,6 +21,8 @@ pub mod head;
 pub mod init;
 pub mod interaction;
 pub mod mlp;
+pub mod pixel_encoder;
+pub mod single_path;
 pub mod trunk;
 pub mod valid_conv;
 
@@ -29,5 +35,7 @@ pub use interaction::{
     AttentionScale, BetaMode, Interaction, InteractionConfig, InteractionKind, InteractionPositions,
 };
 pub use mlp::{Mlp, MlpConfig};
+pub use pixel_encoder::{EncoderArchitecture, PixelEncoder};
+pub use single_path::{SinglePathConfig, SinglePathEncoder, SinglePathInput};
 pub use trunk::{ConvTrunk, ConvTrunkConfig};
 pub use valid_conv::ValidConv2d;

@@ -3,7 +3,36 @@
 use serde::{Deserialize, Serialize};
 use simoun_kernels::conv::ConvChoice;
 use simoun_losses::{Augmentation, CuriosityKind, CuriosityScale, Similarity, TransitionTarget};
-use simoun_nn::{AttentionScale, BetaMode, FusionKind, InteractionKind, InteractionPositions};
+use simoun_nn::{
+    AttentionScale, BetaMode, EncoderArchitecture, FusionKind, InteractionKind,
+    InteractionPositions,
+};
+
+/// Augmentation of the frames the RL losses (`L_Q`, `L_pi`) and every auxiliary loss
+/// read, as the baselines use it; Simoun trains its RL losses on clean frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RlAugmentation {
+    /// Clean frames (Simoun, pixel SAC).
+    #[default]
+    None,
+    /// DrQ's random shift: pad 4 with replicated borders, crop back at a random offset.
+    Shift,
+    /// CURL's random crop from frames stored larger than the encoder's input (render 100,
+    /// crop 84); acting and evaluation see the center crop.
+    Crop,
+}
+
+/// SVEA's weights (Hansen et al. 2021): `alpha` on the Q loss of the (shifted) frames,
+/// `beta` on that of their strongly augmented copy, one pass over the mixed batch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SveaWeights {
+    /// Weight of the Q loss on the first view.
+    pub alpha: f64,
+    /// Weight of the Q loss on its strongly augmented copy.
+    pub beta: f64,
+}
 
 /// Which auxiliary terms of Eq. 2 are on (Fig. A5 removes one at a time).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -31,6 +60,15 @@ impl Default for LossSwitches {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderSettings {
+    /// Which encoder: `dual-path` (Simoun, the default when absent) or a single-path
+    /// encoding (`stacked`, `individual-frames`, `latent-flow`, `motion-path`,
+    /// `appearance-path`) for the baselines and Fig. 6.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub architecture: EncoderArchitecture,
+    /// Channels of every conv layer of a single-path encoder (absent: 32; Fig. 6 right's
+    /// capacity variant doubles them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<usize>,
     /// Frames per observation `k`.
     pub frames: usize,
     /// Frame height.
@@ -71,6 +109,8 @@ impl EncoderSettings {
     /// The paper's DMControl encoder for `k` frames of `size x size`.
     pub fn dmc(frames: usize, size: usize) -> Self {
         Self {
+            architecture: EncoderArchitecture::DualPath,
+            channels: None,
             frames,
             height: size,
             width: size,
@@ -129,8 +169,25 @@ pub struct AgentConfig {
     /// L_con's similarity: `bilinear` (CURL) or `dot` (Eq. 3 as printed).
     #[serde(default = "default_similarity")]
     pub contrastive_similarity: Similarity,
-    /// Augmentation of L_con's views (never of the RL losses' frames).
+    /// Augmentation of L_con's views.
     pub augmentation: Augmentation,
+    /// Augmentation of the frames the RL losses see: `none` (Simoun: clean frames),
+    /// `shift` (DrQ, SVEA) or `crop` (CURL: random crops of larger stored frames, the
+    /// center crop for acting).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub rl_augmentation: RlAugmentation,
+    /// DrQ's K: augmented views of the next observations the critic's target is
+    /// averaged over (1 when absent).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub target_augmentations: usize,
+    /// DrQ's M: augmented views of the observations the Q loss is averaged over (1 when
+    /// absent).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub q_augmentations: usize,
+    /// SVEA: the Q loss also on a strongly augmented copy (random conv) of the first
+    /// view, weighted as SVEA's alpha and beta (absent: off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub svea: Option<SveaWeights>,
     /// Intrinsic reward.
     pub curiosity: CuriosityKind,
     /// Normalisation of the intrinsic reward: `max-ratio` (Eq. 13) or `rms`.
@@ -166,6 +223,10 @@ impl AgentConfig {
             transition_target: default_transition_target(),
             contrastive_similarity: default_similarity(),
             augmentation: Augmentation::Conv,
+            rl_augmentation: RlAugmentation::None,
+            target_augmentations: 1,
+            q_augmentations: 1,
+            svea: None,
             curiosity: CuriosityKind::Simoun,
             curiosity_scale: default_curiosity_scale(),
             curiosity_c: 0.2,
@@ -188,6 +249,18 @@ impl AgentConfig {
             ..Self::simoun_dmc(3, 84)
         }
     }
+}
+
+fn is_default<T: Default + PartialEq>(value: &T) -> bool {
+    *value == T::default()
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 fn default_transition_target() -> TransitionTarget {
@@ -288,9 +361,14 @@ impl AgentConfig {
                 "must be at least 1",
             );
         }
+        self.validate_augmentations()?;
         if let Some(e) = &self.encoder {
-            if !(2..=8).contains(&e.frames) {
+            self.validate_architecture(e)?;
+            if e.frames > 8 || (e.architecture == EncoderArchitecture::DualPath && e.frames < 2) {
                 return err("encoder.frames", "the motion path needs 2 to 8 frames");
+            }
+            if e.frames == 0 {
+                return err("encoder.frames", "must be 1 to 8");
             }
             if e.height < 16 || e.width < 16 {
                 return err("encoder.height/width", "frames must be at least 16x16");
@@ -322,6 +400,114 @@ impl AgentConfig {
                     "pooled size must be at least 1",
                 );
             }
+        }
+        Ok(())
+    }
+}
+
+impl AgentConfig {
+    /// DrQ's and SVEA's keys need an augmentation of the RL frames to mean anything.
+    fn validate_augmentations(&self) -> Result<(), ConfigError> {
+        let err = |field, reason: String| Err(ConfigError { field, reason });
+        for (field, n) in [
+            ("target_augmentations", self.target_augmentations),
+            ("q_augmentations", self.q_augmentations),
+        ] {
+            if n == 0 || n > 8 {
+                return err(field, format!("must be 1 to 8, got {n}"));
+            }
+            if n > 1 && self.rl_augmentation == RlAugmentation::None {
+                return err(
+                    field,
+                    format!(
+                        "{n} views of clean frames would be {n} copies of one; set \
+                         rl_augmentation = \"shift\" or \"crop\" (DrQ) or use 1"
+                    ),
+                );
+            }
+        }
+        if let Some(w) = &self.svea {
+            for (field, v) in [("svea.alpha", w.alpha), ("svea.beta", w.beta)] {
+                if !(v >= 0.0 && v.is_finite()) {
+                    return err(field, format!("must be a non-negative number, got {v}"));
+                }
+            }
+            if self.q_augmentations != 1 {
+                return err(
+                    "svea",
+                    "SVEA mixes one view with its strongly augmented copy; set \
+                     q_augmentations = 1"
+                        .into(),
+                );
+            }
+        }
+        if self.encoder.is_none()
+            && (self.rl_augmentation != RlAugmentation::None || self.svea.is_some())
+        {
+            return err(
+                "rl_augmentation/svea",
+                "augment frames, so a state run (no `encoder`) cannot use them".into(),
+            );
+        }
+        Ok(())
+    }
+
+    /// A single-path encoder has no paths to interact or fuse and no per-frame
+    /// appearance features: refuse the keys that would silently do nothing.
+    fn validate_architecture(&self, e: &EncoderSettings) -> Result<(), ConfigError> {
+        let err = |field, reason: String| Err(ConfigError { field, reason });
+        if e.channels == Some(0) {
+            return err("encoder.channels", "must be at least 1".into());
+        }
+        if e.architecture == EncoderArchitecture::DualPath {
+            if e.channels.is_some_and(|c| c != 32) {
+                return err(
+                    "encoder.channels",
+                    "the dual path's trunks have 32 channels (its interaction is built \
+                     for them); channels applies to single-path architectures"
+                        .into(),
+                );
+            }
+            return Ok(());
+        }
+        let name = format!("{:?}", e.architecture);
+        if e.interaction != InteractionKind::None {
+            return err(
+                "encoder.interaction",
+                format!(
+                    "the {name} architecture has one path, so nothing interacts; set \
+                     encoder.interaction = \"none\""
+                ),
+            );
+        }
+        if e.fusion != FusionKind::Concat {
+            return err(
+                "encoder.fusion",
+                format!("the {name} architecture has one feature to fuse; use \"concat\""),
+            );
+        }
+        if matches!(
+            self.curiosity,
+            CuriosityKind::Simoun | CuriosityKind::SimounPredictorR1
+        ) {
+            return err(
+                "curiosity",
+                format!(
+                    "Simoun's curiosity compares the motion path with the appearance \
+                     path's per-frame features, which the {name} architecture does not \
+                     have; use none, icm or ficm"
+                ),
+            );
+        }
+        let min_frames = match e.architecture {
+            EncoderArchitecture::LatentFlow | EncoderArchitecture::MotionPath => 2,
+            _ => 1,
+        };
+        if e.frames < min_frames {
+            return err(
+                "encoder.frames",
+                format!("the {name} architecture needs at least {min_frames} frames"),
+            );
         }
         Ok(())
     }

@@ -193,6 +193,9 @@ fn batch_with_views(
     simoun_sac::BatchTensors {
         obs: t(obs),
         next_obs: t(next),
+        extra_obs: vec![],
+        extra_next_obs: vec![],
+        strong_obs: None,
         obs_query: t(query),
         obs_key: t(key),
         action: Tensor::from_data(

@@ -249,6 +249,21 @@ impl TrainConfig {
         toml::to_string_pretty(self).expect("a TrainConfig always serialises")
     }
 
+    /// The agent preset `name` (`configs/agents/NAME.toml`) merged over this config:
+    /// its tables replace the keys they name and leave the others; an unknown key is an
+    /// error naming the preset's file.
+    pub fn with_agent(self, name: &str) -> Result<Self, ConfigError> {
+        let (preset, file) = crate::presets::agent_preset(name)?;
+        let mut value = toml::Value::try_from(&self).expect("a TrainConfig always serialises");
+        merge(&mut value, preset);
+        value
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::File {
+                path: file,
+                reason: e.to_string(),
+            })
+    }
+
     /// Applies `key=value` overrides; dotted keys reach nested tables
     /// (`agent.critic_lr=3e-4`, `agent.encoder.frames=2`). Values are TOML literals; bare
     /// words are taken as strings.
@@ -293,6 +308,16 @@ impl TrainConfig {
                 assignment: assignments.join(" "),
                 reason: e.to_string(),
             })
+    }
+
+    /// The frames' `[height, width]` as the environment gives them and the replay stores
+    /// them (the driving task's, or `frame_size` square).
+    pub fn frame_dims(&self) -> [usize; 2] {
+        if self.is_driving() {
+            [self.driving.height, self.driving.width]
+        } else {
+            [self.frame_size, self.frame_size]
+        }
     }
 
     /// Checks values that would otherwise fail deep inside a run.
@@ -354,14 +379,10 @@ impl TrainConfig {
                 ),
             );
         }
-        let (height, width) = if self.is_driving() {
-            if self.observation == ObservationMode::State {
-                return bad("observation", "the driving task observes pixels only");
-            }
-            (self.driving.height, self.driving.width)
-        } else {
-            (self.frame_size, self.frame_size)
-        };
+        if self.is_driving() && self.observation == ObservationMode::State {
+            return bad("observation", "the driving task observes pixels only");
+        }
+        let [height, width] = self.frame_dims();
         if self.eval_video && self.observation == ObservationMode::State {
             return bad(
                 "eval_video",
@@ -375,14 +396,31 @@ impl TrainConfig {
             );
         }
         if self.observation == ObservationMode::Pixels {
+            let crops = self.agent.rl_augmentation == simoun_sac::RlAugmentation::Crop
+                || self.agent.augmentation == simoun_losses::Augmentation::Crop;
             match &self.agent.encoder {
-                Some(e) if e.height == height && e.width == width => {}
-                Some(_) => {
+                Some(e) if !crops && (e.height != height || e.width != width) => {
                     return bad(
                         "agent.encoder.height/width",
-                        &format!("must equal the frames ({height}x{width})"),
+                        &format!(
+                            "must equal the frames ({height}x{width}); only a crop \
+                             (agent.rl_augmentation or agent.augmentation = \"crop\") \
+                             reads frames larger than the encoder's input"
+                        ),
                     );
                 }
+                Some(e) if crops && (e.height >= height || e.width >= width) => {
+                    return bad(
+                        "agent.encoder.height/width",
+                        &format!(
+                            "a crop needs frames larger than the encoder's input, got \
+                             {}x{} of {height}x{width} (CURL: frame_size = 100, encoder \
+                             84x84)",
+                            e.height, e.width
+                        ),
+                    );
+                }
+                Some(_) => {}
                 None => return bad("agent.encoder", "pixel observations need an encoder"),
             }
         }
@@ -444,13 +482,39 @@ impl TrainConfig {
 
 /// Every key a config can have, optional ones included (they are absent from a
 /// serialised config until set): the DMControl pixel config with every option filled.
+/// `overlay`'s keys into `base`, tables recursively.
+fn merge(base: &mut toml::Value, overlay: toml::Table) {
+    let Some(table) = base.as_table_mut() else {
+        return;
+    };
+    for (key, value) in overlay {
+        match (table.get_mut(&key), value) {
+            (Some(existing @ toml::Value::Table(_)), toml::Value::Table(inner)) => {
+                merge(existing, inner)
+            }
+            (_, value) => {
+                table.insert(key, value);
+            }
+        }
+    }
+}
+
 fn key_template() -> toml::Value {
     let mut config = TrainConfig::dmc("cartpole-swingup").expect("a known task");
     if let Some(e) = &mut config.agent.encoder {
         e.interaction_key_dim = Some(32);
         e.interaction_positions = Some(simoun_nn::InteractionPositions::Full);
         e.interaction_scale = Some(simoun_nn::AttentionScale::None);
+        e.architecture = simoun_nn::EncoderArchitecture::Stacked;
+        e.channels = Some(32);
     }
+    config.agent.rl_augmentation = simoun_sac::RlAugmentation::Shift;
+    config.agent.target_augmentations = 2;
+    config.agent.q_augmentations = 2;
+    config.agent.svea = Some(simoun_sac::SveaWeights {
+        alpha: 0.5,
+        beta: 0.5,
+    });
     toml::Value::try_from(&config).expect("a TrainConfig always serialises")
 }
 

@@ -1,6 +1,8 @@
 //! Table A2's settings per task as files, `configs/tasks/NAME.toml`: what `simoun train
-//! --task NAME` starts from. The files are embedded in the binary (a run needs no checkout
-//! of the repository); `simoun config show --task NAME` prints one resolved.
+//! --task NAME` starts from; and the agents as files, `configs/agents/NAME.toml`: tables
+//! that `--agent NAME` merges over the task's config (Simoun's baselines). The files are
+//! embedded in the binary (a run needs no checkout of the repository); `simoun config
+//! show --task NAME --agent NAME` prints one resolved.
 
 use crate::config::{ConfigError, TrainConfig};
 
@@ -57,4 +59,51 @@ pub fn preset(task: &str) -> Result<TrainConfig, ConfigError> {
         path: format!("configs/tasks/{task}.toml (embedded)"),
         reason: e.to_string(),
     })
+}
+
+/// The agent presets: name and file contents.
+const AGENTS: [(&str, &str); 7] = [
+    (
+        "simoun",
+        include_str!("../../../configs/agents/simoun.toml"),
+    ),
+    (
+        "sac-pixel",
+        include_str!("../../../configs/agents/sac-pixel.toml"),
+    ),
+    ("curl", include_str!("../../../configs/agents/curl.toml")),
+    ("drq", include_str!("../../../configs/agents/drq.toml")),
+    ("svea", include_str!("../../../configs/agents/svea.toml")),
+    ("flare", include_str!("../../../configs/agents/flare.toml")),
+    (
+        "deepmdp",
+        include_str!("../../../configs/agents/deepmdp.toml"),
+    ),
+];
+
+/// The agents with a preset.
+pub fn agent_names() -> Vec<&'static str> {
+    AGENTS.iter().map(|(name, _)| *name).collect()
+}
+
+/// The agent preset `name` as a table to merge over a config, with the file it came from
+/// (for error messages); an unknown name is an error listing the known ones.
+pub fn agent_preset(name: &str) -> Result<(toml::Table, String), ConfigError> {
+    let (_, text) =
+        AGENTS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| ConfigError::Invalid {
+                key: "agent".into(),
+                reason: format!(
+                    "unknown agent `{name}`; known: {}",
+                    agent_names().join(", ")
+                ),
+            })?;
+    let file = format!("configs/agents/{name}.toml (embedded)");
+    let table = text.parse::<toml::Table>().map_err(|e| ConfigError::File {
+        path: file.clone(),
+        reason: e.to_string(),
+    })?;
+    Ok((table, file))
 }

@@ -91,8 +91,8 @@ pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
     })
 }
 
-/// Device tensors of a sampled pixel batch of `height x width` frames (augmented views
-/// for the appearance path included).
+/// Device tensors of a sampled pixel batch of frames stored at `height x width` (larger
+/// than the encoder's input for crops), augmented views included.
 pub fn pixel_tensors(
     agent: &mut Agent,
     batch: &Batch<u8>,
@@ -438,13 +438,8 @@ impl Trainer {
         Ok(match &self.replay {
             Replay::Pixels(r) => {
                 let batch = r.sample(b, &mut self.rng)?;
-                let enc = self
-                    .config
-                    .agent
-                    .encoder
-                    .as_ref()
-                    .context("pixel runs have an encoder")?;
-                pixel_tensors(&mut self.agent, &batch, enc.height, enc.width)
+                let [height, width] = self.config.frame_dims();
+                pixel_tensors(&mut self.agent, &batch, height, width)
             }
             Replay::State(r) => {
                 let batch = r.sample(b, &mut self.rng)?;

@@ -45,14 +45,21 @@ fn every_shipped_experiment_run_is_a_valid_config() {
                 let vname = v["name"].as_str().unwrap();
                 let own = strings(v, "set");
                 let all: Vec<String> = common.iter().chain(&own).cloned().collect();
-                let config = preset
-                    .clone()
+                let agent = v.get("agent").map(|a| a.as_str().unwrap());
+                let with_agent = match agent {
+                    Some(a) => preset
+                        .clone()
+                        .with_agent(a)
+                        .unwrap_or_else(|err| panic!("{name} {vname} {task}: {err}")),
+                    None => preset.clone(),
+                };
+                let config = with_agent
                     .with_overrides(&all)
                     .unwrap_or_else(|err| panic!("{name} {vname} {task}: {err}"));
                 config
                     .validate()
                     .unwrap_or_else(|err| panic!("{name} {vname} {task}: {err}"));
-                if !own.is_empty() {
+                if !own.is_empty() || agent.is_some_and(|a| a != "simoun") {
                     assert_ne!(config, base, "{name} {vname}: its overrides change nothing");
                 }
                 runs += 1;

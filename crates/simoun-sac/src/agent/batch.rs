@@ -1,20 +1,31 @@
 //! Replay batches as device tensors, with L_con's augmented views.
 
 use super::Agent;
+use crate::config::RlAugmentation;
 use burn::tensor::{Tensor, TensorData};
 use rayon::prelude::*;
-use simoun_losses::{Augmentation, random_conv, random_shift};
+use simoun_losses::{Augmentation, crop, random_conv, random_shift};
 use simoun_replay::Batch;
 
 /// A batch on the device: observations as `[B, k, 3, H, W]` in `[0, 1]` for pixels or
 /// `[B, S]` for states (then stored as `[B, 1, 1, 1, S]`).
 #[derive(Debug, Clone)]
 pub struct BatchTensors {
-    /// Observations, never augmented: what `L_Q`, `L_pi`, `L_tran`, `L_re` and the
-    /// curiosity read (Sec. 3.2: augmented frames serve representation learning only).
+    /// Observations as the RL losses see them: clean for Simoun (Sec. 3.2: augmented
+    /// frames serve representation learning only), the first augmented view for the
+    /// baselines that augment them (`rl_augmentation`). `L_Q`, `L_pi`, `L_tran`, `L_re`
+    /// and the curiosity read it.
     pub obs: Tensor<5>,
-    /// Next observations, never augmented.
+    /// Next observations, as `obs`.
     pub next_obs: Tensor<5>,
+    /// DrQ's further views of the observations (`q_augmentations - 1`), whose Q losses
+    /// are averaged with `obs`'s.
+    pub extra_obs: Vec<Tensor<5>>,
+    /// DrQ's further views of the next observations (`target_augmentations - 1`), whose
+    /// targets are averaged with `next_obs`'s.
+    pub extra_next_obs: Vec<Tensor<5>>,
+    /// SVEA's strongly augmented copy of `obs` (random conv), when SVEA is on.
+    pub strong_obs: Option<Tensor<5>>,
     /// L_con's query view of the observations (augmented), for the online encoder.
     pub obs_query: Tensor<5>,
     /// L_con's key view (augmented), for the momentum encoder.
@@ -28,11 +39,14 @@ pub struct BatchTensors {
 }
 
 impl Agent {
-    /// Device tensors of a sampled pixel batch of `[height, width]` frames; L_con's two
-    /// views get the configured augmentation (nothing else is augmented).
-    pub fn pixel_batch(&mut self, batch: &Batch<u8>, [height, width]: [usize; 2]) -> BatchTensors {
-        let (b, h, w) = (batch.size, height, width);
-        let shape = [b, batch.stack, 3, h, w];
+    /// Device tensors of a sampled pixel batch of frames stored at `[height, width]`
+    /// (larger than the encoder's input only for crops). L_con's two views get the
+    /// configured augmentation; the RL losses' frames get `rl_augmentation`'s (none for
+    /// Simoun).
+    pub fn pixel_batch(&mut self, batch: &Batch<u8>, stored: [usize; 2]) -> BatchTensors {
+        let size = self.encoder_size().unwrap_or(stored);
+        let b = batch.size;
+        let shape = [b, batch.stack, 3, size[0], size[1]];
         let to_tensor = |bytes: &[u8]| {
             Tensor::<5>::from_data(TensorData::new(unit_floats(bytes), shape), &self.device)
         };
@@ -46,26 +60,72 @@ impl Agent {
             }
             other => other,
         };
-        let obs = to_tensor(&batch.obs);
+        // The frames at the encoder's size: the stored ones, or their center crop.
+        let centered = |bytes: &[u8]| -> Vec<u8> {
+            if stored == size {
+                bytes.to_vec()
+            } else {
+                crop(bytes, b, stored, size, None)
+            }
+        };
+        let obs_bytes = centered(&batch.obs);
+        let obs = to_tensor(&obs_bytes);
         let conv = self
             .config
             .encoder
             .as_ref()
             .map(|e| e.conv)
             .unwrap_or_default();
+        let [h, w] = size;
         let (query, key) = match mode {
             Augmentation::None => (obs.clone(), obs.clone()),
             Augmentation::Shift => (
-                to_tensor(&random_shift(&batch.obs, b, h, w, 4, &mut self.rng)),
-                to_tensor(&random_shift(&batch.obs, b, h, w, 4, &mut self.rng)),
+                to_tensor(&random_shift(&obs_bytes, b, h, w, 4, &mut self.rng)),
+                to_tensor(&random_shift(&obs_bytes, b, h, w, 4, &mut self.rng)),
             ),
             Augmentation::Conv | Augmentation::Mixed => (
                 random_conv(obs.clone(), &mut self.rng, conv),
                 random_conv(obs.clone(), &mut self.rng, conv),
             ),
+            Augmentation::Crop => (
+                to_tensor(&crop(&batch.obs, b, stored, size, Some(&mut self.rng))),
+                to_tensor(&crop(&batch.obs, b, stored, size, Some(&mut self.rng))),
+            ),
         };
-        let next_obs = to_tensor(&batch.next_obs);
-        self.tensors(obs, next_obs, [query, key], batch)
+        let (obs, next_obs, extra_obs, extra_next_obs) = match self.config.rl_augmentation {
+            RlAugmentation::None => (obs, to_tensor(&centered(&batch.next_obs)), vec![], vec![]),
+            augmented => {
+                let mut view = |bytes: &[u8]| match augmented {
+                    RlAugmentation::Shift => {
+                        to_tensor(&random_shift(&centered(bytes), b, h, w, 4, &mut self.rng))
+                    }
+                    _ => to_tensor(&crop(bytes, b, stored, size, Some(&mut self.rng))),
+                };
+                let mut obs_views: Vec<_> = (0..self.config.q_augmentations)
+                    .map(|_| view(&batch.obs))
+                    .collect();
+                let mut next_views: Vec<_> = (0..self.config.target_augmentations)
+                    .map(|_| view(&batch.next_obs))
+                    .collect();
+                let (obs, next_obs) = (obs_views.remove(0), next_views.remove(0));
+                (obs, next_obs, obs_views, next_views)
+            }
+        };
+        let strong_obs = self
+            .config
+            .svea
+            .map(|_| random_conv(obs.clone(), &mut self.rng, conv));
+        BatchTensors {
+            extra_obs,
+            extra_next_obs,
+            strong_obs,
+            ..self.tensors(obs, next_obs, [query, key], batch)
+        }
+    }
+
+    /// The encoder's input `[height, width]` (`None` in state mode).
+    pub(super) fn encoder_size(&self) -> Option<[usize; 2]> {
+        self.config.encoder.as_ref().map(|e| [e.height, e.width])
     }
 
     /// Device tensors of a sampled state batch (`frame_len` values per state).
@@ -90,6 +150,9 @@ impl Agent {
         BatchTensors {
             obs,
             next_obs,
+            extra_obs: vec![],
+            extra_next_obs: vec![],
+            strong_obs: None,
             obs_query,
             obs_key,
             action: Tensor::from_data(
@@ -101,9 +164,20 @@ impl Agent {
         }
     }
 
-    /// Observation tensor for acting from host values.
+    /// Observation tensor for acting from host frames of `shape`, center-cropped to the
+    /// encoder's input where they are stored larger (CURL's crop).
     pub fn obs_tensor_pixels(&self, obs: &[u8], shape: [usize; 5]) -> Tensor<5> {
-        Tensor::from_data(TensorData::new(unit_floats(obs), shape), &self.device)
+        let [b, k, c, hs, ws] = shape;
+        match self.encoder_size() {
+            Some([h, w]) if [h, w] != [hs, ws] => {
+                let cropped = crop(obs, b, [hs, ws], [h, w], None);
+                Tensor::from_data(
+                    TensorData::new(unit_floats(&cropped), [b, k, c, h, w]),
+                    &self.device,
+                )
+            }
+            _ => Tensor::from_data(TensorData::new(unit_floats(obs), shape), &self.device),
+        }
     }
 
     /// Observation tensor for acting from a state vector.

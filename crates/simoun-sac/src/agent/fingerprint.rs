@@ -4,6 +4,7 @@
 use super::Agent;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::Tensor;
+use simoun_nn::PixelEncoder;
 
 /// FNV-1a over the parameters' f32 bits, in visiting order.
 struct Fingerprint(u64);
@@ -47,8 +48,12 @@ impl Agent {
         visit(&self.temperature, &mut hash);
         visit(&self.auxiliary, &mut hash);
         if let Some(e) = &self.encoders {
-            visit(&e.online, &mut hash);
-            visit(&e.target, &mut hash);
+            for encoder in [&e.online, &e.target] {
+                match encoder {
+                    PixelEncoder::DualPath(d) => visit(d, &mut hash),
+                    PixelEncoder::SinglePath(s) => visit(s, &mut hash),
+                }
+            }
         }
         hash.0
     }

@@ -4,12 +4,12 @@ use super::{Agent, BatchTensors};
 use burn::module::Module;
 use burn::tensor::Tensor;
 use simoun_losses::CuriosityKind;
-use simoun_nn::{DualPathEncoder, EncoderOutput};
+use simoun_nn::{EncoderOutput, PixelEncoder};
 
 /// The online encoder and its momentum copy.
 pub(super) struct Encoders {
-    pub(super) online: DualPathEncoder,
-    pub(super) target: DualPathEncoder,
+    pub(super) online: PixelEncoder,
+    pub(super) target: PixelEncoder,
 }
 
 /// Which encoder a pass runs, and whether gradients flow back through it.
@@ -23,10 +23,23 @@ pub(super) enum Encoder {
     Target,
 }
 
+/// The two states a critic target reads for one view of the next observations.
+pub(super) struct NextStates {
+    /// The momentum encoder's (the target critic's input).
+    pub(super) target: Tensor<2>,
+    /// The online encoder's, untracked (the policy's next action).
+    pub(super) online: Tensor<2>,
+}
+
 /// What the losses of one update read.
 pub(super) struct Latents {
     /// The online encoder on `obs`, recorded for backward.
     pub(super) online: EncoderOutput,
+    /// The online states of the Q loss's further views, recorded (DrQ's other `M - 1`
+    /// views, then SVEA's strong copy): one encoder pass with `obs` over the mixed batch.
+    pub(super) q_states: Vec<Tensor<2>>,
+    /// DrQ's other `K - 1` views of the next observations.
+    pub(super) extra_next: Vec<NextStates>,
     /// The momentum encoder on `next_obs`, detached: the critic target's state and
     /// L_tran's momentum target.
     pub(super) next_target: EncoderOutput,
@@ -42,7 +55,7 @@ impl Agent {
     /// on the next observation, and the online encoder's values on the next observation
     /// (one pass gives the next action and the curiosity's features).
     pub(super) fn latents(&self, batch: &BatchTensors) -> Latents {
-        let online = self.encode(batch.obs.clone(), Encoder::Online);
+        let (online, q_states) = self.online_views(batch);
         let next_target = detach_output(self.encode(batch.next_obs.clone(), Encoder::Target));
         let wants_frames = matches!(
             self.auxiliary.curiosity.kind(),
@@ -53,12 +66,50 @@ impl Agent {
             Encoder::OnlineUntracked,
             wants_frames,
         );
+        let extra_next = batch
+            .extra_next_obs
+            .iter()
+            .map(|view| NextStates {
+                target: self.encode(view.clone(), Encoder::Target).state.detach(),
+                online: self
+                    .encode(view.clone(), Encoder::OnlineUntracked)
+                    .state
+                    .detach(),
+            })
+            .collect();
         Latents {
             online,
+            q_states,
+            extra_next,
             next_target,
             next_online: detach_output(next_online),
             next_frames: next_frames.unwrap_or_default(),
         }
+    }
+
+    /// The online encoder on `obs` and on the Q loss's further views, in one recorded
+    /// pass over their concatenation when there are any.
+    fn online_views(&self, batch: &BatchTensors) -> (EncoderOutput, Vec<Tensor<2>>) {
+        let further: Vec<Tensor<5>> = batch
+            .extra_obs
+            .iter()
+            .chain(batch.strong_obs.as_ref())
+            .cloned()
+            .collect();
+        if further.is_empty() {
+            return (self.encode(batch.obs.clone(), Encoder::Online), vec![]);
+        }
+        let b = batch.obs.dims()[0];
+        let views = further.len() + 1;
+        let mixed = Tensor::cat([vec![batch.obs.clone()], further].concat(), 0);
+        let out = self.encode(mixed, Encoder::Online);
+        let chunk = |t: &Tensor<2>, i: usize| t.clone().narrow(0, i * b, b);
+        let first = EncoderOutput {
+            state: chunk(&out.state, 0),
+            motion: chunk(&out.motion, 0),
+            appearance: chunk(&out.appearance, 0),
+        };
+        (first, (1..views).map(|i| chunk(&out.state, i)).collect())
     }
 
     /// The state and features of clean observations, from the encoder `which`.
@@ -94,11 +145,12 @@ impl Agent {
             }
             Encoder::Target => &e.target,
         };
-        if with_frames {
-            let (out, frames) = encoder.forward_with_frame_features(obs);
-            (out, Some(frames))
-        } else {
-            (encoder.forward(obs), None)
+        match with_frames {
+            true => match encoder.forward_with_frame_features(obs.clone()) {
+                Some((out, frames)) => (out, Some(frames)),
+                None => (encoder.forward(obs), None),
+            },
+            false => (encoder.forward(obs), None),
         }
     }
 

@@ -2,7 +2,7 @@
 
 use super::Agent;
 use super::batch::BatchTensors;
-use super::latents::Latents;
+use super::latents::{Latents, NextStates};
 use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Tensor, TensorData};
 use simoun_losses::curiosity::CuriosityInputs;
@@ -97,22 +97,21 @@ impl Agent {
         l: &Latents,
         rewards: Rewards,
     ) -> CriticSideLosses {
-        // L_Q: clipped double Q against the momentum critic.
-        let alpha = self.temperature.alpha().detach().reshape([1, 1]);
-        let next_pi = self.untracked_policy(l.next_online.state.clone());
-        let (tq1, tq2) = self
-            .target_critic
-            .forward(l.next_target.state.clone(), next_pi.action);
-        let soft_value = tq1.min_pair(tq2) - next_pi.log_prob * alpha;
-        let target_q = (rewards.total
-            + batch.not_done.clone() * soft_value.mul_scalar(self.config.discount))
-        .detach();
-        let (q1, q2) = self
-            .critic
-            .forward(l.online.state.clone(), batch.action.clone());
+        // L_Q: clipped double Q against the momentum critic, averaged over DrQ's views.
+        let mut next = vec![NextStates {
+            target: l.next_target.state.clone(),
+            online: l.next_online.state.clone(),
+        }];
+        next.extend(l.extra_next.iter().map(|v| NextStates {
+            target: v.target.clone(),
+            online: v.online.clone(),
+        }));
+        let target_q = self.critic_target(&next, &rewards.total, &batch.not_done);
+        let states = [vec![l.online.state.clone()], l.q_states.clone()].concat();
+        let q = self.q_loss(&states, &batch.action, target_q);
         let aux = &self.auxiliary;
         CriticSideLosses {
-            q: mse(q1, target_q.clone()) + mse(q2, target_q),
+            q,
             // L_tran (motion), L_con (appearance), L_re (state).
             tran: aux.transition.as_ref().map(|t| {
                 let target = match self.config.transition_target {
@@ -134,6 +133,67 @@ impl Agent {
             }),
             curiosity: rewards.curiosity_loss,
         }
+    }
+}
+
+impl Agent {
+    /// The soft Bellman target `r + gamma (1 - d) (min Q-bar(s', a') - alpha log pi(a'|s'))`
+    /// of each view of the next observations, averaged over the views (DrQ's `K`; one
+    /// view otherwise), detached.
+    pub(super) fn critic_target(
+        &self,
+        views: &[NextStates],
+        reward: &Tensor<2>,
+        not_done: &Tensor<2>,
+    ) -> Tensor<2> {
+        let alpha = self.temperature.alpha().detach().reshape([1, 1]);
+        let one_view = |v: &NextStates| {
+            let next_pi = self.untracked_policy(v.online.clone());
+            let (tq1, tq2) = self.target_critic.forward(v.target.clone(), next_pi.action);
+            let soft_value = tq1.min_pair(tq2) - next_pi.log_prob * alpha.clone();
+            reward.clone() + not_done.clone() * soft_value.mul_scalar(self.config.discount)
+        };
+        let target = match views {
+            [only] => one_view(only),
+            _ => {
+                let sum = views.iter().map(one_view).reduce(|a, b| a + b);
+                sum.expect("at least one view")
+                    .div_scalar(views.len() as f64)
+            }
+        };
+        target.detach()
+    }
+
+    /// `L_Q` of the online `states` (the first view, then the further ones) against
+    /// `target`: one critic pass over the mixed batch, each view's squared errors
+    /// weighted as configured (DrQ: `1/M` each; SVEA: alpha on the first view, beta on
+    /// its strong copy).
+    pub(super) fn q_loss(
+        &self,
+        states: &[Tensor<2>],
+        action: &Tensor<2>,
+        target: Tensor<2>,
+    ) -> Tensor<1> {
+        if let [state] = states {
+            let (q1, q2) = self.critic.forward(state.clone(), action.clone());
+            return mse(q1, target.clone()) + mse(q2, target);
+        }
+        let b = action.dims()[0];
+        let views = states.len();
+        let weights: Vec<f64> = match self.config.svea {
+            Some(w) => vec![w.alpha, w.beta],
+            None => vec![1.0 / views as f64; views],
+        };
+        let (q1, q2) = self.critic.forward(
+            Tensor::cat(states.to_vec(), 0),
+            Tensor::cat(vec![action.clone(); views], 0),
+        );
+        let view_loss = |i: usize| {
+            let errors = mse(q1.clone().narrow(0, i * b, b), target.clone())
+                + mse(q2.clone().narrow(0, i * b, b), target.clone());
+            errors.mul_scalar(weights[i])
+        };
+        (1..views).fold(view_loss(0), |sum, i| sum + view_loss(i))
     }
 }
 

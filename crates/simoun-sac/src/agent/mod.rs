@@ -1,6 +1,8 @@
 //! The agent: encoder, auxiliary losses and SAC, updated as in Eq. 14.
 
 mod auxiliary;
+#[cfg(test)]
+mod baseline_checks;
 mod batch;
 mod fingerprint;
 mod finite;
@@ -15,6 +17,7 @@ pub use finite::NonFiniteLoss;
 pub use snapshot::{AgentSnapshot, SnapshotError};
 
 use crate::adam::{FusedAdam, Moments};
+use crate::config::EncoderSettings;
 use crate::config::{AgentConfig, ConfigError};
 use crate::temperature::Temperature;
 use burn::module::Module;
@@ -27,7 +30,8 @@ use simoun_losses::{
     ContrastiveConfig, CuriosityConfig, CuriosityKind, IntrinsicScale, RewardModel, TransitionModel,
 };
 use simoun_nn::{
-    Actor, ActorConfig, DualPathConfig, DualPathEncoder, PolicySample, TwinCritic, TwinCriticConfig,
+    Actor, ActorConfig, DualPathConfig, PixelEncoder, PolicySample, SinglePathConfig, TwinCritic,
+    TwinCriticConfig,
 };
 
 /// What one update measured (for the training log).
@@ -96,24 +100,9 @@ impl Agent {
         };
         let (encoders, d_state, d_feature) = match &config.encoder {
             Some(e) => {
-                let enc = DualPathConfig::new(e.frames, e.height, e.width)
-                    .with_later_stride(e.later_stride)
-                    .with_feature_dim(e.feature_dim)
-                    .with_tanh(e.tanh)
-                    .with_interaction(e.interaction)
-                    .with_beta(e.beta)
-                    .with_interaction_key_dim(e.interaction_key_dim)
-                    .with_interaction_positions(e.interaction_positions)
-                    .with_interaction_scale(e.interaction_scale)
-                    .with_fusion(e.fusion)
-                    .with_conv(e.conv);
-                let online = enc.init(device);
+                let (online, d_state) = pixel_encoder(e, device);
                 let target = online.clone().no_grad();
-                (
-                    Some(Encoders { online, target }),
-                    enc.state_dim(),
-                    e.feature_dim,
-                )
+                (Some(Encoders { online, target }), d_state, e.feature_dim)
             }
             None => (None, state_dim, state_dim),
         };
@@ -181,7 +170,7 @@ impl Agent {
     }
 
     /// The online pixel encoder (`None` in state mode).
-    pub fn encoder(&self) -> Option<&DualPathEncoder> {
+    pub fn encoder(&self) -> Option<&PixelEncoder> {
         self.encoders.as_ref().map(|e| &e.online)
     }
 
@@ -276,6 +265,35 @@ impl Agent {
             pi.action
         };
         a.into_data().try_to_vec::<f32>().expect("f32 action")
+    }
+}
+
+/// The configured pixel encoder and the size of the state it gives.
+fn pixel_encoder(e: &EncoderSettings, device: &Device) -> (PixelEncoder, usize) {
+    match e.architecture.single_path_input() {
+        None => {
+            let enc = DualPathConfig::new(e.frames, e.height, e.width)
+                .with_later_stride(e.later_stride)
+                .with_feature_dim(e.feature_dim)
+                .with_tanh(e.tanh)
+                .with_interaction(e.interaction)
+                .with_beta(e.beta)
+                .with_interaction_key_dim(e.interaction_key_dim)
+                .with_interaction_positions(e.interaction_positions)
+                .with_interaction_scale(e.interaction_scale)
+                .with_fusion(e.fusion)
+                .with_conv(e.conv);
+            (PixelEncoder::DualPath(enc.init(device)), enc.state_dim())
+        }
+        Some(input) => {
+            let enc = SinglePathConfig::new(input, e.frames, e.height, e.width)
+                .with_later_stride(e.later_stride)
+                .with_channels(e.channels.unwrap_or(32))
+                .with_feature_dim(e.feature_dim)
+                .with_tanh(e.tanh)
+                .with_conv(e.conv);
+            (PixelEncoder::SinglePath(enc.init(device)), e.feature_dim)
+        }
     }
 }
 

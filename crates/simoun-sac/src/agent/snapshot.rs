@@ -10,6 +10,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
 use serde::{Deserialize, Serialize};
 use simoun_losses::IntrinsicScale;
+use simoun_nn::PixelEncoder;
 
 /// A snapshot failed to serialise or to load.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +48,26 @@ fn module_bytes<M: Module>(name: &str, m: &M) -> Result<(String, Vec<u8>), Snaps
             reason: format!("{e:?}"),
         })?;
     Ok((name.into(), bytes.to_vec()))
+}
+
+/// The record of the encoder inside the enum, so that a dual-path snapshot is what it was
+/// before single-path encoders existed.
+fn encoder_bytes(name: &str, e: &PixelEncoder) -> Result<(String, Vec<u8>), SnapshotError> {
+    match e {
+        PixelEncoder::DualPath(d) => module_bytes(name, d),
+        PixelEncoder::SinglePath(s) => module_bytes(name, s),
+    }
+}
+
+fn load_encoder(
+    list: &[(String, Vec<u8>)],
+    name: &str,
+    e: PixelEncoder,
+) -> Result<PixelEncoder, SnapshotError> {
+    Ok(match e {
+        PixelEncoder::DualPath(d) => PixelEncoder::DualPath(load_module(list, name, d)?),
+        PixelEncoder::SinglePath(s) => PixelEncoder::SinglePath(load_module(list, name, s)?),
+    })
 }
 
 fn optimizer_bytes(name: &str, o: &ModuleOptimizer) -> Result<(String, Vec<u8>), SnapshotError> {
@@ -154,8 +175,8 @@ impl Agent {
             module_bytes("auxiliary", &self.auxiliary)?,
         ];
         if let Some(e) = &self.encoders {
-            modules.push(module_bytes("encoder", &e.online)?);
-            modules.push(module_bytes("target_encoder", &e.target)?);
+            modules.push(encoder_bytes("encoder", &e.online)?);
+            modules.push(encoder_bytes("target_encoder", &e.target)?);
         }
         let optimizers = vec![
             optimizer_bytes("critic", &self.critic_optim)?,
@@ -183,8 +204,8 @@ impl Agent {
         self.temperature = load_module(m, "temperature", self.temperature.clone())?;
         self.auxiliary = load_auxiliary(m, self.auxiliary.clone())?;
         if let Some(e) = self.encoders.as_mut() {
-            e.online = load_module(m, "encoder", e.online.clone())?;
-            e.target = load_module(m, "target_encoder", e.target.clone())?.no_grad();
+            e.online = load_encoder(m, "encoder", e.online.clone())?;
+            e.target = load_encoder(m, "target_encoder", e.target.clone())?.no_grad();
         }
         self.critic_optim = load_optimizer(o, "critic", self.critic_optim.clone())?;
         // Snapshots made before the encoder had its own optimizer kept the encoder's

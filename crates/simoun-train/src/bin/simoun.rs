@@ -35,7 +35,8 @@ enum Command {
         #[command(subcommand)]
         part: BenchPart,
     },
-    /// Configs: the Table A2 presets of configs/tasks/ and their keys.
+    /// Configs: the Table A2 presets of configs/tasks/, the agents of configs/agents/, and
+    /// their keys.
     Config {
         #[command(subcommand)]
         action: ConfigAction,
@@ -53,6 +54,9 @@ enum ConfigAction {
         /// Pixels (Simoun) or state vectors (plain SAC).
         #[arg(long, value_enum)]
         observation: Option<Observation>,
+        /// An agent preset merged over the task's (configs/agents/NAME.toml).
+        #[arg(long, value_name = "NAME")]
+        agent: Option<String>,
         /// Override a config key, `key=value`; repeatable.
         #[arg(long, value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -72,7 +76,7 @@ enum Observation {
 struct TrainArgs {
     /// Continue the run in this directory from its last checkpoint (no other option but
     /// --stop-at applies).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "observation", "seed", "config", "run_dir", "set", "backend"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "observation", "seed", "config", "agent", "run_dir", "set", "backend"])]
     resume: Option<PathBuf>,
     /// With --resume: continue from the checkpoint before the last (checkpoint.old), when
     /// the last one is damaged.
@@ -91,6 +95,10 @@ struct TrainArgs {
     /// A TOML config file (a run's config.toml, for example) instead of a task preset.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// An agent preset merged over the config before --set: simoun (the default),
+    /// sac-pixel, curl, drq, svea, flare, deepmdp (configs/agents/NAME.toml).
+    #[arg(long, value_name = "NAME")]
+    agent: Option<String>,
     /// Where the run writes its logs and checkpoints [default: runs/TASK-OBS-seedN].
     #[arg(long, value_name = "DIR")]
     run_dir: Option<PathBuf>,
@@ -234,10 +242,15 @@ fn main() -> Result<()> {
                 ConfigAction::Show {
                     task,
                     observation,
+                    agent,
                     set,
                 },
         } => {
-            let config = preset_config(&task, observation)?.with_overrides(&set)?;
+            let mut config = preset_config(&task, observation)?;
+            if let Some(agent) = &agent {
+                config = config.with_agent(agent)?;
+            }
+            let config = config.with_overrides(&set)?;
             config.validate()?;
             print!("{}", config.to_toml());
             Ok(())
@@ -270,6 +283,9 @@ fn train(args: TrainArgs) -> Result<()> {
         }
         if let Some(backend) = args.backend {
             config.backend = backend;
+        }
+        if let Some(agent) = &args.agent {
+            config = config.with_agent(agent)?;
         }
         let config = config.with_overrides(&args.set)?;
         config.validate()?;

@@ -1,0 +1,108 @@
+//! The pixel encoder an agent runs: Simoun's dual path or one of the single-path encodings
+//! it is compared with, behind one type so that the agent's update reads the same for all.
+
+use crate::dual_path::{DualPathEncoder, EncoderOutput};
+use crate::single_path::{SinglePathEncoder, SinglePathInput};
+use burn::module::Module;
+use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+/// Which encoder reads the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EncoderArchitecture {
+    /// Simoun: the motion path on residuals and the appearance path on frames, with the
+    /// interaction and the fusion.
+    #[default]
+    DualPath,
+    /// Stacked frames (SAC, CURL, DrQ, SVEA, DeepMDP; Fig. 6 left and right).
+    Stacked,
+    /// Each frame encoded apart, the maps concatenated (Fig. 6 left).
+    IndividualFrames,
+    /// Flare's latent flow (Fig. 6 left, the Flare baseline).
+    LatentFlow,
+    /// The motion path alone (Fig. 6 middle).
+    MotionPath,
+    /// The appearance path alone, on the newest frame (Fig. 6 middle).
+    AppearancePath,
+}
+
+impl EncoderArchitecture {
+    /// How a single-path architecture reads the frames (`None` for the dual path).
+    pub fn single_path_input(self) -> Option<SinglePathInput> {
+        match self {
+            Self::DualPath => None,
+            Self::Stacked => Some(SinglePathInput::Stacked),
+            Self::IndividualFrames => Some(SinglePathInput::IndividualFrames),
+            Self::LatentFlow => Some(SinglePathInput::LatentFlow),
+            Self::MotionPath => Some(SinglePathInput::Residuals),
+            Self::AppearancePath => Some(SinglePathInput::NewestFrame),
+        }
+    }
+}
+
+/// Simoun's dual-path encoder or a single-path one.
+#[derive(Module, Debug)]
+pub enum PixelEncoder {
+    /// Motion and appearance paths.
+    DualPath(DualPathEncoder),
+    /// One trunk and one head.
+    SinglePath(SinglePathEncoder),
+}
+
+impl PixelEncoder {
+    /// The state and features of a batch `[B, k, 3, H, W]`. A single path has one
+    /// feature, which is the state and serves as both the motion and the appearance
+    /// feature (so that Simoun's losses apply to it, as Fig. 6 left compares them).
+    pub fn forward(&self, obs: Tensor<5>) -> EncoderOutput {
+        match self {
+            Self::DualPath(e) => e.forward(obs),
+            Self::SinglePath(e) => single_output(e.forward(obs)),
+        }
+    }
+
+    /// [`DualPathEncoder::forward_with_frame_features`]; `None` for a single path, which
+    /// has no per-frame appearance features.
+    pub fn forward_with_frame_features(
+        &self,
+        obs: Tensor<5>,
+    ) -> Option<(EncoderOutput, Vec<Tensor<2>>)> {
+        match self {
+            Self::DualPath(e) => Some(e.forward_with_frame_features(obs)),
+            Self::SinglePath(_) => None,
+        }
+    }
+
+    /// The appearance feature of an augmented `view` of `obs` (L_con's queries and keys):
+    /// see [`DualPathEncoder::appearance`]; a single path encodes the view.
+    pub fn appearance(&self, obs: Tensor<5>, view: Tensor<5>) -> Tensor<2> {
+        match self {
+            Self::DualPath(e) => e.appearance(obs, view),
+            Self::SinglePath(e) => e.forward(view),
+        }
+    }
+
+    /// The structural interaction's beta, if there is one.
+    pub fn beta(&self) -> Option<f32> {
+        match self {
+            Self::DualPath(e) => e.beta(),
+            Self::SinglePath(_) => None,
+        }
+    }
+
+    /// The dual-path encoder, if this is one (the embedding analyses read its paths).
+    pub fn dual_path(&self) -> Option<&DualPathEncoder> {
+        match self {
+            Self::DualPath(e) => Some(e),
+            Self::SinglePath(_) => None,
+        }
+    }
+}
+
+fn single_output(feature: Tensor<2>) -> EncoderOutput {
+    EncoderOutput {
+        state: feature.clone(),
+        motion: feature.clone(),
+        appearance: feature,
+    }
+}

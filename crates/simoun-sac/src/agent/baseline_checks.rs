@@ -1,0 +1,211 @@
+//! The baselines' defining mechanisms against direct computations: DrQ's averaged target
+//! and views, SVEA's mixed batch, CURL's crops.
+
+use super::Agent;
+use super::latents::NextStates;
+use crate::config::{AgentConfig, RlAugmentation, SveaWeights};
+use burn::module::Module;
+use burn::tensor::{Device, Distribution, Tensor};
+use simoun_losses::{Augmentation, CuriosityKind, mse};
+use simoun_nn::{EncoderArchitecture, InteractionKind};
+use simoun_replay::Batch;
+
+static DEVICE_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Holds burn's process-wide device RNG: these tests reseed it and replay its draws.
+fn rng_turn() -> std::sync::MutexGuard<'static, ()> {
+    DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A small stacked-frames agent with the RL frames augmented as `rl`.
+fn baseline(rl: RlAugmentation, views: usize, size: usize) -> AgentConfig {
+    let mut c = AgentConfig::simoun_dmc(3, size);
+    c.hidden_dim = 16;
+    c.aux_hidden_dim = 16;
+    c.losses.transition = false;
+    c.losses.contrastive = false;
+    c.losses.reward = false;
+    c.augmentation = Augmentation::None;
+    c.curiosity = CuriosityKind::None;
+    c.rl_augmentation = rl;
+    c.target_augmentations = views;
+    c.q_augmentations = views;
+    let e = c.encoder.as_mut().unwrap();
+    e.architecture = EncoderArchitecture::Stacked;
+    e.interaction = InteractionKind::None;
+    c
+}
+
+fn random_batch(b: usize, side: usize, seed: u64) -> Batch<u8> {
+    let n = b * 3 * 3 * side * side;
+    let byte = |i: usize| ((i as u64 * 2654435761 + seed * 97) % 251) as u8;
+    Batch {
+        size: b,
+        stack: 3,
+        frame_len: 3 * side * side,
+        obs: (0..n).map(byte).collect(),
+        action: (0..b * 2).map(|i| (i as f32 * 0.37).sin()).collect(),
+        reward: (0..b).map(|i| i as f32 * 0.1).collect(),
+        next_obs: (0..n).map(|i| byte(i + 7)).collect(),
+        not_done: (0..b).map(|i| if i == 1 { 0.0 } else { 1.0 }).collect(),
+    }
+}
+
+fn max_abs_diff<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+    (a - b).abs().max().into_scalar::<f32>()
+}
+
+/// DrQ's target is the mean over K views of `r + gamma (1 - d) (min Q-bar(s', a') -
+/// alpha log pi(a' | s'))`, each `a'` drawn from the policy on that view: the agent's
+/// target equals that formula written out with the same draws.
+#[test]
+fn drq_target_is_the_mean_over_views_of_the_soft_bellman_target() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let agent = Agent::new(baseline(RlAugmentation::Shift, 2, 24), 0, 2, &device, 3).unwrap();
+    let state = |seed: u64| {
+        device.seed(seed);
+        Tensor::<2>::random([4, 50], Distribution::Uniform(-1.0, 1.0), &device)
+    };
+    let views = [
+        NextStates {
+            target: state(1),
+            online: state(2),
+        },
+        NextStates {
+            target: state(3),
+            online: state(4),
+        },
+    ];
+    let reward = state(5).narrow(1, 0, 1);
+    let not_done = Tensor::<2>::from_floats([[1.0], [0.0], [1.0], [1.0]], &device);
+    device.seed(9);
+    let target = agent.critic_target(&views, &reward, &not_done);
+    device.seed(9);
+    let alpha = agent.temperature.value() as f64;
+    let direct = views
+        .iter()
+        .map(|v| {
+            let pi = agent.actor.clone().no_grad().sample(v.online.clone());
+            let (q1, q2) = agent.target_critic.forward(v.target.clone(), pi.action);
+            let v_next = q1.min_pair(q2) - pi.log_prob.mul_scalar(alpha);
+            reward.clone() + not_done.clone() * v_next.mul_scalar(0.99)
+        })
+        .reduce(|a, b| a + b)
+        .unwrap()
+        .div_scalar(2.0);
+    assert!(max_abs_diff(target.clone(), direct.clone()) < 1e-5);
+    // And it is not one view's target alone.
+    device.seed(9);
+    let first = agent.critic_target(&views[..1], &reward, &not_done);
+    assert!(max_abs_diff(first, direct) > 1e-4);
+}
+
+/// DrQ's batch: M views of the observations and K of the next ones, each a shift of the
+/// stored frames (pixels move, the values are the frames'), different from each other.
+#[test]
+fn drq_batch_has_m_and_k_shifted_views() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut agent = Agent::new(baseline(RlAugmentation::Shift, 2, 24), 0, 2, &device, 3).unwrap();
+    let batch = random_batch(4, 24, 1);
+    let t = agent.pixel_batch(&batch, [24, 24]);
+    assert_eq!((t.extra_obs.len(), t.extra_next_obs.len()), (1, 1));
+    assert!(t.strong_obs.is_none());
+    let clean = agent.obs_tensor_pixels(&batch.obs, [4, 3, 3, 24, 24]);
+    let views = [t.obs.clone(), t.extra_obs[0].clone()];
+    for v in &views {
+        assert_eq!(v.dims(), [4, 3, 3, 24, 24]);
+        assert!(max_abs_diff(v.clone(), clean.clone()) > 0.0, "shifted");
+    }
+    assert!(
+        max_abs_diff(views[0].clone(), views[1].clone()) > 0.0,
+        "two draws"
+    );
+}
+
+/// SVEA's loss on the mixed batch (one encoder and critic pass over the shifted frames
+/// and their strong copy) equals alpha L_Q(shifted) + beta L_Q(strong), each computed
+/// on its own.
+#[test]
+fn svea_mixed_batch_loss_is_the_weighted_sum_of_both_views() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut config = baseline(RlAugmentation::Shift, 1, 24);
+    config.svea = Some(SveaWeights {
+        alpha: 0.3,
+        beta: 0.7,
+    });
+    let mut agent = Agent::new(config, 0, 2, &device, 5).unwrap();
+    let batch = agent.pixel_batch(&random_batch(4, 24, 2), [24, 24]);
+    let strong = batch.strong_obs.clone().expect("SVEA's strong view");
+    assert!(max_abs_diff(strong.clone(), batch.obs.clone()) > 1e-3);
+    let latents = agent.latents(&batch);
+    assert_eq!(latents.q_states.len(), 1, "the strong copy's state");
+    let target = Tensor::<2>::from_floats([[0.5], [-0.2], [1.0], [0.1]], &device);
+    let mixed = agent.q_loss(
+        &[latents.online.state.clone(), latents.q_states[0].clone()],
+        &batch.action,
+        target.clone(),
+    );
+    let direct_view = |obs: Tensor<5>| {
+        let state = agent.encoders.as_ref().unwrap().online.forward(obs).state;
+        let (q1, q2) = agent.critic.forward(state, batch.action.clone());
+        mse(q1, target.clone()) + mse(q2, target.clone())
+    };
+    let direct =
+        direct_view(batch.obs.clone()).mul_scalar(0.3) + direct_view(strong).mul_scalar(0.7);
+    let (m, d) = (mixed.into_scalar::<f32>(), direct.into_scalar::<f32>());
+    assert!((m - d).abs() < 1e-4 * d.abs().max(1.0), "{m} vs {d}");
+}
+
+/// CURL: training frames are random crops of the larger stored frames (each one window of
+/// its stack), acting sees the center crop.
+#[test]
+fn curl_crops_for_training_and_centers_for_acting() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut config = baseline(RlAugmentation::Crop, 1, 20);
+    config.augmentation = Augmentation::Crop;
+    config.losses.contrastive = true;
+    let mut agent = Agent::new(config, 0, 2, &device, 5).unwrap();
+    let batch = random_batch(6, 24, 3);
+    let t = agent.pixel_batch(&batch, [24, 24]);
+    let stored = agent
+        .obs_tensor_pixels(&batch.obs, [6, 3, 3, 24, 24])
+        .dims();
+    assert_eq!(stored, [6, 3, 3, 20, 20], "acting input is center-cropped");
+    let full = Tensor::<5>::from_data(
+        burn::tensor::TensorData::new(
+            batch
+                .obs
+                .iter()
+                .map(|&x| f32::from(x) / 255.0)
+                .collect::<Vec<_>>(),
+            [6, 3, 3, 24, 24],
+        ),
+        &device,
+    );
+    let window = |top: usize, left: usize| full.clone().narrow(3, top, 20).narrow(4, left, 20);
+    assert!(
+        max_abs_diff(
+            agent.obs_tensor_pixels(&batch.obs, [6, 3, 3, 24, 24]),
+            window(2, 2)
+        ) < 1e-7
+    );
+    for view in [t.obs.clone(), t.obs_query.clone(), t.obs_key.clone()] {
+        assert_eq!(view.dims(), [6, 3, 3, 20, 20]);
+        for s in 0..6 {
+            let sample = view.clone().narrow(0, s, 1);
+            let found = (0..=4)
+                .flat_map(|y| (0..=4).map(move |x| (y, x)))
+                .filter(|&(y, x)| max_abs_diff(sample.clone(), window(y, x).narrow(0, s, 1)) == 0.0)
+                .count();
+            assert_eq!(found, 1, "sample {s} is one window of its stored stack");
+        }
+    }
+    assert!(
+        max_abs_diff(t.obs_query, t.obs_key) > 0.0,
+        "query and key crops differ"
+    );
+}

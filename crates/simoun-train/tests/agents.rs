@@ -1,0 +1,98 @@
+//! Every agent preset (`configs/agents/*.toml`, `simoun train --agent NAME`) builds and
+//! trains: a short pixel run on the real renderer per preset, whose logs show the losses
+//! that agent has and only those, and whose config is the preset's.
+
+use simoun_train::TrainConfig;
+use simoun_train::presets::agent_names;
+use std::process::Command;
+
+/// (agent, the train.csv loss columns it fills: transition, contrastive, reward).
+const LOSSES: [(&str, [bool; 3]); 7] = [
+    ("simoun", [true, true, true]),
+    ("sac-pixel", [false, false, false]),
+    ("curl", [false, true, false]),
+    ("drq", [false, false, false]),
+    ("svea", [false, false, false]),
+    ("flare", [false, false, false]),
+    ("deepmdp", [true, false, true]),
+];
+
+#[test]
+fn every_agent_preset_trains_a_few_updates() {
+    assert_eq!(
+        agent_names(),
+        LOSSES.map(|(a, _)| a).to_vec(),
+        "every shipped preset is covered"
+    );
+    let root = std::env::temp_dir().join(format!("simoun-agents-{}", std::process::id()));
+    for (agent, filled) in LOSSES {
+        let dir = root.join(agent);
+        // 24x24 encoder input; CURL crops it from 28x28 frames.
+        let frame = if agent == "curl" { 28 } else { 24 };
+        let sets = [
+            format!("frame_size={frame}"),
+            "render_size=32".into(),
+            "render_quality=fast".into(),
+            "agent.encoder.height=24".into(),
+            "agent.encoder.width=24".into(),
+            "agent.hidden_dim=16".into(),
+            "agent.aux_hidden_dim=16".into(),
+            "batch_size=4".into(),
+            "init_env_steps=200".into(),
+            "total_env_steps=400".into(),
+            "eval_every=400".into(),
+            "eval_episodes=1".into(),
+            "checkpoint_every=400".into(),
+            "eval_video=false".into(),
+        ];
+        let mut command = Command::new(env!("CARGO_BIN_EXE_simoun"));
+        command
+            .args(["train", "--task", "cartpole-swingup", "--agent", agent])
+            .arg("--run-dir")
+            .arg(&dir);
+        for s in &sets {
+            command.args(["--set", s]);
+        }
+        let out = command.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{agent}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The written config is the preset's, with the test's overrides.
+        let written = TrainConfig::from_file(&dir.join("config.toml")).unwrap();
+        let expected = TrainConfig::for_task("cartpole-swingup")
+            .unwrap()
+            .with_agent(agent)
+            .unwrap()
+            .with_overrides(&sets)
+            .unwrap();
+        assert_eq!(written, expected, "{agent}");
+        // 200 random env steps, then 25 agent steps with an update each (repeat 8).
+        let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
+        let header: Vec<&str> = train.lines().next().unwrap().split(',').collect();
+        let last: Vec<&str> = train.lines().last().unwrap().split(',').collect();
+        let column = |name: &str| last[header.iter().position(|h| *h == name).unwrap()];
+        assert!(
+            column("critic_loss").parse::<f32>().unwrap().is_finite(),
+            "{agent}"
+        );
+        for (name, on) in ["transition_loss", "contrastive_loss", "reward_loss"]
+            .iter()
+            .zip(filled)
+        {
+            assert_eq!(!column(name).is_empty(), on, "{agent}: {name}");
+        }
+        assert_eq!(
+            !column("intrinsic_reward").is_empty(),
+            agent == "simoun",
+            "{agent}: only Simoun has a curiosity"
+        );
+        let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+        assert!(
+            eval.lines().any(|l| l.starts_with("400,")),
+            "{agent}: {eval}"
+        );
+    }
+    std::fs::remove_dir_all(&root).ok();
+}
