@@ -39,6 +39,10 @@ pub struct Experiment {
     pub set: Vec<String>,
     /// The variants.
     pub variants: Vec<Variant>,
+    /// Env steps at which `cargo xtask report` tabulates the runs (default: the budget).
+    pub report_at: Vec<u64>,
+    /// The paper's table the report prints beside ours (`experiments/paper/NAME.csv`).
+    pub paper: Option<String>,
 }
 
 /// One run of an experiment.
@@ -58,8 +62,10 @@ pub struct Run {
     pub env_steps: u64,
 }
 
-const KEYS: [&str; 8] = [
+const KEYS: [&str; 10] = [
     "description",
+    "report_at",
+    "paper",
     "tasks",
     "seeds",
     "observation",
@@ -210,6 +216,32 @@ impl Experiment {
                 bail!("variants[{i}]: the name `{}` is used twice", v.name);
             }
         }
+        let report_at: Vec<u64> = match table.get("report_at") {
+            None => vec![env_steps],
+            Some(v) => v
+                .as_array()
+                .context("field `report_at`: expected a list of env steps")?
+                .iter()
+                .map(|s| match s.as_integer() {
+                    Some(n) if n > 0 && n as u64 <= env_steps => Ok(n as u64),
+                    _ => bail!(
+                        "field `report_at`: expected env steps in 1..={env_steps} (the budget), \
+                         found {s}"
+                    ),
+                })
+                .collect::<Result<_>>()?,
+        };
+        let paper = match table.get("paper") {
+            None => None,
+            Some(v) => Some(
+                v.as_str()
+                    .filter(|p| !p.is_empty() && !p.contains(['/', '.']))
+                    .with_context(|| {
+                        format!("field `paper`: expected a table name (experiments/paper/NAME.csv), found {v}")
+                    })?
+                    .to_string(),
+            ),
+        };
         let set = strings(&table, "set", false)?;
         for assignment in set.iter().chain(variants.iter().flat_map(|v| &v.set)) {
             if !assignment.contains('=') {
@@ -230,6 +262,8 @@ impl Experiment {
             eval_every: positive("eval_every")?,
             set,
             variants,
+            report_at,
+            paper,
         })
     }
 

@@ -4,7 +4,9 @@
 //! prepares `.venv` and `.deps/mujoco` and only then builds the crates that link them.
 
 mod experiment;
+mod fonts;
 mod plot;
+mod report;
 mod setup;
 mod slurm;
 mod sweep;
@@ -41,6 +43,9 @@ enum XCommand {
     Bench(PassThrough),
     /// Learning curves (SVG) and a per-seed summary from runs' eval.csv (no setup needed).
     Plot(plot::PlotArgs),
+    /// An experiment's runs as report.md with PNG learning curves: the paper's tables
+    /// with its numbers beside ours, and every run's state (no setup needed).
+    Report(report::ReportArgs),
     /// An experiment's runs (`experiments/NAME.toml`): `plan` lists them, `run` runs the
     /// unfinished ones here, `slurm` submits them as a job array (docs/experiments.md).
     Sweep {
@@ -62,6 +67,9 @@ fn main() -> Result<()> {
         return plot::run(args);
     }
     let layout = setup::Layout::discover()?;
+    if let XCommand::Report(args) = &cli.command {
+        return report::run(&layout.root, args);
+    }
     if let XCommand::Sweep {
         command: sweep::SweepCommand::Plan(args),
     } = &cli.command
@@ -88,7 +96,9 @@ fn main() -> Result<()> {
         XCommand::Sweep {
             command: sweep::SweepCommand::Slurm { sweep, options },
         } => return sweep::slurm(&layout.root, &sweep, &options, &cargo()).map(drop),
-        XCommand::Plot(_) | XCommand::Sweep { .. } => unreachable!("handled before setup"),
+        XCommand::Plot(_) | XCommand::Report(_) | XCommand::Sweep { .. } => {
+            unreachable!("handled before setup")
+        }
     };
     setup::run(
         Command::new(cargo())

@@ -28,47 +28,51 @@ pub struct PlotArgs {
 
 /// One evaluation row.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct EvalPoint {
-    step: u64,
-    mean: f64,
-    std: f64,
+pub struct EvalPoint {
+    /// Env step.
+    pub step: u64,
+    /// The line's value.
+    pub mean: f64,
+    /// Half the shaded band's width.
+    pub std: f64,
 }
 
-/// A run's evaluations and its legend name.
+/// A line of a figure and its legend name.
 #[derive(Debug)]
-struct Curve {
-    name: String,
-    points: Vec<EvalPoint>,
+pub struct Curve {
+    /// Legend name.
+    pub name: String,
+    /// Its points, by env step.
+    pub points: Vec<EvalPoint>,
 }
 
-/// Reads `env_step,mean_return,std_return,...` rows, naming the file and line of a bad one.
-fn read_eval(path: &Path) -> Result<Vec<EvalPoint>> {
+/// One row of an `eval.csv`: its env step and every other numeric cell by column name
+/// (empty cells left out).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRow {
+    /// The `env_step` cell.
+    pub step: u64,
+    /// The other cells.
+    pub values: std::collections::BTreeMap<String, f64>,
+}
+
+/// Reads an `eval.csv` (`env_step` first, then named numeric columns), naming the file
+/// and line of a bad cell.
+pub fn read_eval_rows(path: &Path) -> Result<Vec<EvalRow>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
     let mut lines = text.lines().enumerate();
     let header: Vec<&str> = lines
         .next()
         .map(|(_, h)| h.split(',').collect())
         .unwrap_or_default();
-    let column = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .with_context(|| format!("{}: no `{name}` column in the header", path.display()))
-    };
-    let (step, mean, std) = (
-        column("env_step")?,
-        column("mean_return")?,
-        column("std_return")?,
-    );
-    let mut points = Vec::new();
+    if header.first() != Some(&"env_step") {
+        bail!(
+            "{}: the header does not start with `env_step`",
+            path.display()
+        );
+    }
+    let mut rows = Vec::new();
     for (i, line) in lines.filter(|(_, l)| !l.trim().is_empty()) {
-        let cells: Vec<&str> = line.split(',').collect();
-        let cell = |at: usize, name: &str| {
-            cells
-                .get(at)
-                .copied()
-                .with_context(|| format!("{} line {}: no `{name}` cell", path.display(), i + 1))
-        };
         let bad = |name: &str| {
             format!(
                 "{} line {}: `{name}` is not a number",
@@ -76,18 +80,40 @@ fn read_eval(path: &Path) -> Result<Vec<EvalPoint>> {
                 i + 1
             )
         };
-        points.push(EvalPoint {
-            step: cell(step, "env_step")?
-                .parse()
-                .with_context(|| bad("env_step"))?,
-            mean: cell(mean, "mean_return")?
-                .parse()
-                .with_context(|| bad("mean_return"))?,
-            std: cell(std, "std_return")?
-                .parse()
-                .with_context(|| bad("std_return"))?,
-        });
+        let cells: Vec<&str> = line.split(',').collect();
+        let step = cells[0].parse().with_context(|| bad("env_step"))?;
+        let mut values = std::collections::BTreeMap::new();
+        for (name, cell) in header.iter().zip(&cells).skip(1) {
+            if !cell.is_empty() {
+                values.insert(name.to_string(), cell.parse().with_context(|| bad(name))?);
+            }
+        }
+        rows.push(EvalRow { step, values });
     }
+    Ok(rows)
+}
+
+/// Reads `env_step,mean_return,std_return,...` rows, naming the file and line of a bad one.
+fn read_eval(path: &Path) -> Result<Vec<EvalPoint>> {
+    let points = read_eval_rows(path)?
+        .into_iter()
+        .map(|row| {
+            let get = |name: &str| {
+                row.values.get(name).copied().with_context(|| {
+                    format!(
+                        "{}: env step {}: no `{name}` value",
+                        path.display(),
+                        row.step
+                    )
+                })
+            };
+            Ok(EvalPoint {
+                step: row.step,
+                mean: get("mean_return")?,
+                std: get("std_return")?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     if points.is_empty() {
         bail!("{}: no evaluation rows", path.display());
     }
@@ -177,9 +203,28 @@ const COLORS: [(u8, u8, u8); 8] = [
 
 /// Draws the curves into an SVG at `out`.
 fn draw(curves: &[Curve], title: &str, out: &Path) -> Result<()> {
+    let root = SVGBackend::new(out, (780, 480)).into_drawing_area();
+    draw_on(&root, curves, title, None)?;
+    root.present()
+        .with_context(|| format!("writing {}", out.display()))?;
+    Ok(())
+}
+
+/// Draws the curves (a line and a shaded band each) on `root`, any plotters backend, the
+/// x axis to `x_max` at least (a budget not yet reached).
+pub fn draw_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    curves: &[Curve],
+    title: &str,
+    x_max: Option<u64>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let max_step = curves
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.step))
+        .chain(x_max)
         .max()
         .unwrap_or(1)
         .max(1);
@@ -190,9 +235,8 @@ fn draw(curves: &[Curve], title: &str, out: &Path) -> Result<()> {
             (lo.min(p.mean - p.std), hi.max(p.mean + p.std))
         });
     let pad = ((hi - lo) * 0.05).max(1.0);
-    let root = SVGBackend::new(out, (780, 480)).into_drawing_area();
     root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
@@ -249,13 +293,12 @@ fn draw(curves: &[Curve], title: &str, out: &Path) -> Result<()> {
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .draw()?;
-    root.present()
-        .with_context(|| format!("writing {}", out.display()))?;
     Ok(())
 }
 
 /// Runs `cargo xtask plot`.
 pub fn run(args: &PlotArgs) -> Result<()> {
+    crate::fonts::register(None)?;
     let out = match (&args.out, args.dirs.as_slice()) {
         (Some(out), _) => out.clone(),
         (None, [one]) => Path::new(one.split('=').next().unwrap_or(one)).join("learning_curve.svg"),

@@ -4,6 +4,7 @@
 pub mod allocator;
 pub mod bench;
 pub mod checkpoint;
+pub mod code_version;
 pub mod config;
 pub mod episode_means;
 pub mod eval_video;

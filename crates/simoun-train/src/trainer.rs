@@ -191,6 +191,8 @@ impl Trainer {
             }
         }
         std::fs::write(run_dir.join("config.toml"), config.to_toml())?;
+        crate::code_version::record(run_dir, 0)
+            .with_context(|| format!("writing {}", run_dir.join("versions.csv").display()))?;
         let (env, agent, _) = Self::env_and_agent(&config)?;
         let replay = Self::make_replay(&config, env.as_ref())?;
         Ok(Self {
@@ -276,6 +278,8 @@ impl Trainer {
                 Some(&expected),
             )?),
         };
+        crate::code_version::record(run_dir, state.env_step)
+            .with_context(|| format!("writing {}", run_dir.join("versions.csv").display()))?;
         Ok(Self {
             eval_env: make_env(&config)?,
             env,

@@ -101,6 +101,16 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     assert_eq!(steps(&dir.join("eval.csv")), vec![0, 4000, 8000]);
     let header = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
     assert!(header.starts_with("env_step,mean_return,std_return"));
+    // The code of each part: the start and the resume at the checkpoint's step.
+    let version = simoun_train::code_version::CODE_VERSION;
+    assert_eq!(
+        std::fs::read_to_string(dir.join("versions.csv")).unwrap(),
+        format!(
+            "env_step,code_version\n0,{version}\n{},{version}\n",
+            ck.env_step
+        )
+    );
+    assert_ne!(version, "unknown", "built from a git checkout");
     let _ = std::fs::remove_dir_all(dir);
 }
 

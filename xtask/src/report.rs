@@ -1,0 +1,537 @@
+//! `cargo xtask report EXP_DIR`: an experiment's runs as a Markdown report with PNG
+//! figures: tables in the paper's format (mean +- std over seeds at each reporting point,
+//! the paper's published numbers beside ours), learning curves per task (the mean over
+//! seeds with a shaded std per variant), and every run with its state, config hash and
+//! code versions. A run short of a reporting point is shown as such, never dropped.
+
+use crate::experiment::Experiment;
+use crate::fonts;
+use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, read_eval_rows};
+use anyhow::{Context, Result, bail};
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options of `cargo xtask report`.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// The experiment's run directory, `RUNS/EXP` as `sweep` lays it out
+    /// (`VARIANT/TASK/seed-N/`).
+    exp_dir: PathBuf,
+    /// The experiment (name or file) [default: the directory's name].
+    #[arg(long)]
+    experiment: Option<String>,
+    /// Where report.md and the figures go [default: EXP_DIR].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// A TrueType font for the figures' text [default: DejaVu Sans from the system].
+    #[arg(long, value_name = "FILE")]
+    font: Option<PathBuf>,
+}
+
+/// The measures of a driving evaluation (Table 2's rows), as `eval.csv` columns.
+const MEASURES: [(&str, &str); 5] = [
+    ("mean_return", "episode reward"),
+    ("distance_m", "distance, m"),
+    ("crash_intensity", "crash intensity"),
+    ("steer_pct", "average steer, %"),
+    ("brake_pct", "average brake, %"),
+];
+
+/// One run as the report sees it.
+struct RunRecord {
+    variant: String,
+    task: String,
+    seed: u64,
+    dir: PathBuf,
+    evals: Vec<EvalRow>,
+    config_hash: Option<String>,
+    versions: Vec<String>,
+    reached: Option<u64>,
+}
+
+impl RunRecord {
+    fn read(variant: &str, task: &str, seed: u64, dir: PathBuf) -> Result<Self> {
+        let eval = dir.join("eval.csv");
+        let evals = if eval.exists() {
+            read_eval_rows(&eval)?
+        } else {
+            Vec::new()
+        };
+        let config_hash = std::fs::read(dir.join("config.toml"))
+            .ok()
+            .map(|bytes| format!("{:016x}", fnv1a(&bytes)));
+        // `env_step,code_version` rows, one per start or resume (runs of older builds
+        // have none).
+        let versions = std::fs::read_to_string(dir.join("versions.csv"))
+            .map(|t| {
+                t.lines()
+                    .skip(1)
+                    .filter_map(|l| l.split_once(','))
+                    .map(|(step, v)| format!("{v} (from {step})"))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let trained = std::fs::read_to_string(dir.join("train.csv"))
+            .ok()
+            .and_then(|t| t.lines().skip(1).filter_map(first_number).max());
+        let reached = evals.iter().map(|e| e.step).max().max(trained);
+        Ok(Self {
+            variant: variant.into(),
+            task: task.into(),
+            seed,
+            dir,
+            evals,
+            config_hash,
+            versions,
+            reached,
+        })
+    }
+
+    /// The value of `column` evaluated at exactly `step`.
+    fn at(&self, step: u64, column: &str) -> Option<f64> {
+        self.evals
+            .iter()
+            .find(|e| e.step == step)
+            .and_then(|e| e.values.get(column).copied())
+    }
+
+    fn state(&self, budget: u64) -> String {
+        match self.reached {
+            None => "not started".into(),
+            Some(s) if self.evals.iter().any(|e| e.step >= budget) => format!("finished ({s})"),
+            Some(s) => format!("at env step {s} of {budget}"),
+        }
+    }
+}
+
+fn first_number(line: &str) -> Option<u64> {
+    line.split(',').next()?.parse().ok()
+}
+
+/// FNV-1a, 64 bits: a short stable name for a config file's bytes.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// A published number: mean and (where given) std.
+type Published = (f64, Option<f64>);
+
+/// `experiments/paper/NAME.csv`: `point,row,method,mean,std` (`#` lines are comments).
+fn read_paper(path: &Path) -> Result<BTreeMap<(u64, String, String), Published>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let mut table = BTreeMap::new();
+    let rows = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty())
+        .skip(1);
+    for (i, line) in rows {
+        let bad = || {
+            format!(
+                "{} line {}: expected point,row,method,mean,std",
+                path.display(),
+                i + 1
+            )
+        };
+        let cells: Vec<&str> = line.split(',').collect();
+        let [point, row, method, mean, std] = cells[..] else {
+            bail!(bad());
+        };
+        let std = match std {
+            "" => None,
+            s => Some(s.parse().with_context(bad)?),
+        };
+        table.insert(
+            (point.parse().with_context(bad)?, row.into(), method.into()),
+            (mean.parse().with_context(bad)?, std),
+        );
+    }
+    Ok(table)
+}
+
+/// Mean and population std (numpy's default, as CURL's and DrQ's tables).
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+fn format_value(mean: f64, std: Option<f64>) -> String {
+    let digits = if mean.abs() < 100.0 { 1 } else { 0 };
+    match std {
+        Some(s) => format!("{mean:.digits$} ± {s:.digits$}"),
+        None => format!("{mean:.digits$}"),
+    }
+}
+
+/// One cell of our results: every seed's value at `point`, or why some are missing.
+fn our_cell(runs: &[&RunRecord], point: u64, column: &str) -> String {
+    let values: Vec<f64> = runs.iter().filter_map(|r| r.at(point, column)).collect();
+    let seeds = runs.len();
+    if values.is_empty() {
+        let reached = runs.iter().filter_map(|r| r.reached).max();
+        return match reached {
+            None => "not started".into(),
+            Some(s) => format!("not reached (at {s})"),
+        };
+    }
+    let (mean, std) = mean_std(&values);
+    let cell = format_value(mean, Some(std));
+    match values.len() {
+        n if n == seeds && n == 1 => format!("{cell} (1 seed)"),
+        n if n == seeds => cell,
+        n => format!("{cell} ({n} of {seeds} seeds)"),
+    }
+}
+
+/// The paper's method for a variant: its agent preset, or Simoun's when it has none.
+fn method(experiment: &Experiment, variant: &str) -> String {
+    experiment
+        .variants
+        .iter()
+        .find(|v| v.name == variant)
+        .and_then(|v| v.agent.clone())
+        .unwrap_or_else(|| "simoun".into())
+}
+
+/// The curve of `variant` on `task`: at each evaluated step, the mean and std over the
+/// seeds that have it.
+fn curve(runs: &[&RunRecord], variant: &str) -> Curve {
+    let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for run in runs {
+        for e in &run.evals {
+            if let Some(v) = e.values.get("mean_return") {
+                by_step.entry(e.step).or_default().push(*v);
+            }
+        }
+    }
+    let seeds = runs.len();
+    let points = by_step
+        .into_iter()
+        .map(|(step, values)| {
+            let (mean, std) = mean_std(&values);
+            EvalPoint { step, mean, std }
+        })
+        .collect();
+    let with = runs.iter().filter(|r| !r.evals.is_empty()).count();
+    let name = if with == seeds {
+        format!(
+            "{variant} ({seeds} seed{})",
+            if seeds == 1 { "" } else { "s" }
+        )
+    } else {
+        format!("{variant} ({with} of {seeds} seeds)")
+    };
+    Curve { name, points }
+}
+
+/// Draws `curves` into a PNG at `path`.
+fn draw_png(curves: &[Curve], title: &str, x_max: u64, path: &Path) -> Result<()> {
+    let (w, h) = (900u32, 540u32);
+    let mut pixels = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        draw_on(&root, curves, title, Some(x_max))?;
+        root.present()?;
+    }
+    let file = std::fs::File::create(path).with_context(|| format!("{}", path.display()))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder
+        .write_header()
+        .with_context(|| format!("writing {}", path.display()))?;
+    writer
+        .write_image_data(&pixels)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Runs `cargo xtask report`.
+pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
+    let exp_name = match &args.experiment {
+        Some(e) => e.clone(),
+        None => args
+            .exp_dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .with_context(|| {
+                format!(
+                    "{}: name the experiment with --experiment",
+                    args.exp_dir.display()
+                )
+            })?
+            .to_string(),
+    };
+    let file = Experiment::resolve(root, &exp_name);
+    let experiment = Experiment::load(&file)?;
+    if !args.exp_dir.is_dir() {
+        bail!("{}: not a directory of runs", args.exp_dir.display());
+    }
+    let out = args.out.clone().unwrap_or_else(|| args.exp_dir.clone());
+    std::fs::create_dir_all(&out).with_context(|| format!("{}", out.display()))?;
+    fonts::register(args.font.as_deref())?;
+    let mut runs = Vec::new();
+    for v in &experiment.variants {
+        for task in &experiment.tasks {
+            for &seed in &experiment.seeds {
+                let dir = args
+                    .exp_dir
+                    .join(&v.name)
+                    .join(task)
+                    .join(format!("seed-{seed}"));
+                runs.push(RunRecord::read(&v.name, task, seed, dir)?);
+            }
+        }
+    }
+    let paper = match &experiment.paper {
+        Some(p) => Some(read_paper(
+            &root.join("experiments/paper").join(format!("{p}.csv")),
+        )?),
+        None => None,
+    };
+    let select = |variant: &str, task: &str| -> Vec<&RunRecord> {
+        runs.iter()
+            .filter(|r| r.variant == variant && r.task == task)
+            .collect()
+    };
+    let variants: Vec<&str> = experiment
+        .variants
+        .iter()
+        .map(|v| v.name.as_str())
+        .collect();
+
+    let mut md = String::new();
+    writeln!(md, "# Report: {}\n", experiment.name)?;
+    if !experiment.description.is_empty() {
+        writeln!(md, "{}\n", experiment.description)?;
+    }
+    writeln!(
+        md,
+        "Made by `cargo xtask report {}` from `{}`: {} variants x {} tasks x {} seeds, {} env \
+         steps each. Cells are the mean ± std (population) over seeds of each run's \
+         evaluation return (mean action) at that env step; a run short of it says where it \
+         stands.\n",
+        args.exp_dir.display(),
+        file.display(),
+        variants.len(),
+        experiment.tasks.len(),
+        experiment.seeds.len(),
+        experiment.env_steps
+    )?;
+    // Table 2's shape: measure rows for one task, when the paper's rows are measures.
+    let measure_rows = paper.as_ref().is_some_and(|p| {
+        p.keys()
+            .all(|(_, row, _)| MEASURES.iter().any(|(m, _)| m == row))
+    });
+    for &point in &experiment.report_at {
+        writeln!(md, "## At {point} env steps\n")?;
+        let mut header = String::from("|  |");
+        let mut rule = String::from("|---|");
+        for v in &variants {
+            header.push_str(&format!(" {v} |"));
+            rule.push_str("---|");
+            if paper.is_some() {
+                header.push_str(&format!(" paper ({}) |", method(&experiment, v)));
+                rule.push_str("---|");
+            }
+        }
+        writeln!(md, "{header}\n{rule}")?;
+        let rows: Vec<(String, String, String)> = if measure_rows {
+            let task = &experiment.tasks[0];
+            MEASURES
+                .iter()
+                .map(|(col, label)| (label.to_string(), task.clone(), col.to_string()))
+                .collect()
+        } else {
+            experiment
+                .tasks
+                .iter()
+                .map(|t| (t.clone(), t.clone(), "mean_return".to_string()))
+                .collect()
+        };
+        for (label, task, column) in rows {
+            let mut line = format!("| {label} |");
+            for v in &variants {
+                line.push_str(&format!(
+                    " {} |",
+                    our_cell(&select(v, &task), point, &column)
+                ));
+                if let Some(p) = &paper {
+                    let key_row = if measure_rows {
+                        column.clone()
+                    } else {
+                        task.clone()
+                    };
+                    let cell = p
+                        .get(&(point, key_row, method(&experiment, v)))
+                        .map(|(m, s)| format_value(*m, *s))
+                        .unwrap_or_else(|| "–".into());
+                    line.push_str(&format!(" {cell} |"));
+                }
+            }
+            writeln!(md, "{line}")?;
+        }
+        writeln!(md)?;
+    }
+    if let Some(p) = &experiment.paper {
+        writeln!(
+            md,
+            "Paper columns: `experiments/paper/{p}.csv` (its header says where the numbers \
+             come from); – where the paper has no such entry.\n"
+        )?;
+    }
+    writeln!(md, "## Learning curves\n")?;
+    for task in &experiment.tasks {
+        let curves: Vec<Curve> = variants
+            .iter()
+            .map(|v| curve(&select(v, task), v))
+            .filter(|c| !c.points.is_empty())
+            .collect();
+        if curves.is_empty() {
+            writeln!(md, "{task}: no evaluation yet.\n")?;
+            continue;
+        }
+        let png = format!("{task}.png");
+        draw_png(
+            &curves,
+            &format!("{}: {task} (mean ± std over seeds)", experiment.name),
+            experiment.env_steps,
+            &out.join(&png),
+        )?;
+        writeln!(md, "![{task}]({png})\n")?;
+    }
+    writeln!(md, "## Runs\n")?;
+    writeln!(
+        md,
+        "| variant | task | seed | state | config hash | code versions | directory |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    for r in &runs {
+        let versions = if r.versions.is_empty() {
+            "not recorded".to_string()
+        } else {
+            r.versions.join("; ")
+        };
+        writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | `{}` |",
+            r.variant,
+            r.task,
+            r.seed,
+            r.state(experiment.env_steps),
+            r.config_hash.as_deref().unwrap_or("–"),
+            versions,
+            r.dir.display()
+        )?;
+    }
+    let path = out.join("report.md");
+    std::fs::write(&path, md).with_context(|| format!("{}", path.display()))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(path: &Path, text: &str) {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, text).unwrap();
+    }
+
+    /// Two seeds of a variant give mean ± population std; a variant with one of its two
+    /// seeds short of the point says so; one never started says so; the paper's number
+    /// stands beside its method; the figure is a PNG; every run is listed.
+    #[test]
+    fn report_tabulates_seeds_and_shows_missing_runs() {
+        let root = std::env::temp_dir().join(format!("simoun-report-{}", std::process::id()));
+        let runs = root.join("runs/demo");
+        write(
+            &root.join("experiments/demo.toml"),
+            "tasks = [\"cartpole-swingup\"]\nseeds = [1, 2]\nenv_steps = 2000\n\
+             report_at = [1000, 2000]\npaper = \"demo\"\n\
+             [[variants]]\nname = \"simoun\"\n\
+             [[variants]]\nname = \"drq\"\nagent = \"drq\"\n\
+             [[variants]]\nname = \"curl\"\nagent = \"curl\"\n",
+        );
+        write(
+            &root.join("experiments/paper/demo.csv"),
+            "# made up\npoint,row,method,mean,std\n2000,cartpole-swingup,simoun,851,14\n",
+        );
+        let eval = |rows: &[(u64, f64)]| {
+            let mut t = String::from("env_step,mean_return,std_return,episodes\n");
+            for (s, r) in rows {
+                t.push_str(&format!("{s},{r},1.0,10\n"));
+            }
+            t
+        };
+        let run = |v: &str, seed: u64| {
+            runs.join(v)
+                .join("cartpole-swingup")
+                .join(format!("seed-{seed}"))
+        };
+        write(
+            &run("simoun", 1).join("eval.csv"),
+            &eval(&[(0, 10.0), (1000, 100.0), (2000, 300.0)]),
+        );
+        write(
+            &run("simoun", 2).join("eval.csv"),
+            &eval(&[(0, 20.0), (1000, 200.0), (2000, 500.0)]),
+        );
+        write(&run("simoun", 1).join("config.toml"), "seed = 1\n");
+        write(
+            &run("simoun", 1).join("versions.csv"),
+            "env_step,code_version\n0,abc\n1000,def\n",
+        );
+        write(
+            &run("drq", 1).join("eval.csv"),
+            &eval(&[(0, 5.0), (1000, 50.0), (2000, 70.0)]),
+        );
+        write(
+            &run("drq", 2).join("eval.csv"),
+            &eval(&[(0, 7.0), (1000, 60.0)]),
+        );
+        let args = ReportArgs {
+            exp_dir: runs.clone(),
+            experiment: None,
+            out: Some(root.join("out")),
+            font: None,
+        };
+        run_report(&root, &args);
+        let md = std::fs::read_to_string(root.join("out/report.md")).unwrap();
+        // simoun at 2000: 400 ± 100 over two seeds, paper 851 ± 14 beside it.
+        assert!(
+            md.contains("| cartpole-swingup | 150 ± 50 | – | 55.0 ± 5.0 | – | not started | – |"),
+            "{md}"
+        );
+        assert!(md.contains("| cartpole-swingup | 400 ± 100 | 851 ± 14 | 70.0 ± 0.0 (1 of 2 seeds) | – | not started | – |"), "{md}");
+        assert!(md.contains("abc (from 0); def (from 1000)"), "{md}");
+        assert!(
+            md.contains("| drq | cartpole-swingup | 2 | at env step 1000 of 2000 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| curl | cartpole-swingup | 1 | not started |"),
+            "{md}"
+        );
+        assert!(md.contains(&format!("{:016x}", fnv1a(b"seed = 1\n"))));
+        let png = std::fs::read(root.join("out/cartpole-swingup.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        std::fs::remove_dir_all(&root).ok();
+    }
+
+    fn run_report(root: &Path, args: &ReportArgs) {
+        run(root, args).unwrap();
+    }
+
+    #[test]
+    fn population_std_as_numpy() {
+        assert_eq!(mean_std(&[1.0, 3.0]), (2.0, 1.0));
+    }
+}
