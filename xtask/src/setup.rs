@@ -13,8 +13,15 @@ use std::process::Command;
 /// The MuJoCo version mujoco-rs 7.0.0 binds; the PyPI wheel of the same version ships it.
 const MUJOCO_SONAME: &str = "libmujoco.so.3.17.0";
 
-/// Debian packages headless EGL rendering needs (Mesa's llvmpipe driver).
-const EGL_PACKAGES: &[&str] = &["libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libglvnd0"];
+/// Debian packages headless EGL rendering needs (Mesa's llvmpipe driver), and the font of
+/// `cargo xtask report`'s and `plot`'s figures.
+const EGL_PACKAGES: &[&str] = &[
+    "libegl1",
+    "libegl-mesa0",
+    "libgl1-mesa-dri",
+    "libglvnd0",
+    "fonts-dejavu-core",
+];
 
 /// Paths of the project-local dependencies, all under the repository root.
 pub struct Layout {

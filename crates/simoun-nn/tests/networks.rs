@@ -366,3 +366,31 @@ fn structural_module_equals_eq_4_to_6_evaluated_directly() {
         }
     }
 }
+
+/// Fig. 6 right's premise at the driving frames (84x252, later stride 2): a stacked
+/// encoder with twice the channels has about twice the stacked encoder's parameters,
+/// about as many as the dual path (no module).
+#[test]
+fn doubled_channels_match_the_dual_paths_capacity() {
+    use burn::module::Module;
+    use simoun_nn::{SinglePathConfig, SinglePathInput};
+    let device = burn::tensor::Device::flex();
+    let stacked = |channels| {
+        SinglePathConfig::new(SinglePathInput::Stacked, 3, 84, 252)
+            .with_later_stride(2)
+            .with_channels(channels)
+            .with_tanh(false)
+            .init(&device)
+            .num_params() as f64
+    };
+    let dual = DualPathConfig::new(3, 84, 252)
+        .with_later_stride(2)
+        .with_tanh(false)
+        .with_interaction(InteractionKind::None)
+        .init(&device)
+        .num_params() as f64;
+    let (s32, s64) = (stacked(32), stacked(64));
+    eprintln!("stacked 32: {s32}, stacked 64: {s64}, dual path: {dual}");
+    assert!((1.7..2.7).contains(&(s64 / s32)), "{s64} / {s32}");
+    assert!((0.8..1.4).contains(&(s64 / dual)), "{s64} / {dual}");
+}
