@@ -203,6 +203,12 @@ pub trait Env {
 
     /// Renders the current state as one RGB frame of the observation size, for videos.
     fn render(&mut self) -> Result<Pixels, EnvError>;
+
+    /// Measures of the episode since the last reset besides its return, by name (the
+    /// driving task's Table 2 measures; none for DMControl), for the evaluation log.
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -223,5 +229,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn render(&mut self) -> Result<Pixels, EnvError> {
         (**self).render()
+    }
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        (**self).episode_measures()
     }
 }

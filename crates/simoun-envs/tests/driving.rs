@@ -219,3 +219,32 @@ fn errors_say_what_happened() {
         other => panic!("expected a frame-shape error, got {other:?}"),
     }
 }
+
+/// Table 2's measures: distance and crash intensity are the sums of Eq. 1's terms over
+/// the episode's steps, steer and brake the mean |steer| and brake in % of full scale;
+/// a reset starts them afresh.
+#[test]
+fn episode_measures_sum_the_steps_of_the_episode() {
+    let _turn = serial();
+    let mut env = driving();
+    env.reset(Some(3)).unwrap();
+    let (mut distance, mut impulse) = (0.0, 0.0);
+    let actions = [[-0.5f32, 0.4], [0.8, -0.2], [0.3, 0.0], [-1.0, 0.6]];
+    for t in 0..20 {
+        env.act(&actions[t % 4]).unwrap();
+        distance += env.config().progress(&env.ego());
+        impulse += env.config().impulse(&env.ego());
+    }
+    let named: std::collections::BTreeMap<&str, f64> = env.episode_measures().into_iter().collect();
+    assert!((named["distance_m"] - distance).abs() < 1e-9);
+    assert!(
+        distance.abs() > 0.1,
+        "the car moved along the road: {distance}"
+    );
+    assert!((named["crash_intensity"] - impulse).abs() < 1e-9);
+    // |steer|: 0.4, 0.2, 0, 0.6 -> 30 %; brake: 0.5, 0, 0, 1 -> 37.5 %.
+    assert!((named["steer_pct"] - 30.0).abs() < 1e-4, "{named:?}");
+    assert!((named["brake_pct"] - 37.5).abs() < 1e-4, "{named:?}");
+    env.reset(Some(4)).unwrap();
+    assert!(env.episode_measures().iter().all(|(_, v)| *v == 0.0));
+}

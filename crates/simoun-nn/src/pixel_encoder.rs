@@ -42,6 +42,9 @@ impl EncoderArchitecture {
 }
 
 /// Simoun's dual-path encoder or a single-path one.
+// An agent holds two (online and momentum), moved only when an optimizer or a soft update
+// replaces them: the size difference costs nothing worth a Box through burn's Module.
+#[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum PixelEncoder {
     /// Motion and appearance paths.

@@ -86,11 +86,11 @@ impl SinglePathConfig {
             self.input,
             SinglePathInput::LatentFlow | SinglePathInput::Residuals
         );
+        let min_frames = 1 + usize::from(needs_two);
         assert!(
-            self.frames >= 1 + usize::from(needs_two),
-            "{:?} needs at least {} frames, got {}",
+            self.frames >= min_frames,
+            "{:?} needs at least {min_frames} frames, got {}",
             self.input,
-            1 + usize::from(needs_two),
             self.frames
         );
         let trunk = ConvTrunkConfig::new(self.input.trunk_channels(self.frames))

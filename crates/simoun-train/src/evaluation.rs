@@ -33,6 +33,8 @@ pub fn evaluation_seed(run_seed: u64, env_step: u64, i: usize) -> u64 {
 pub struct EvalOutcome {
     /// Each episode's return, in order.
     pub returns: Vec<f64>,
+    /// Each episode's measures besides the return (the driving task's), in order.
+    pub measures: Vec<Vec<(&'static str, f64)>>,
     /// The evaluated weights' fingerprint ([`Agent::weights_fingerprint`]).
     pub weights: u64,
 }
@@ -41,6 +43,16 @@ impl EvalOutcome {
     /// Mean return.
     pub fn mean(&self) -> f64 {
         self.returns.iter().sum::<f64>() / self.returns.len().max(1) as f64
+    }
+
+    /// The mean over episodes of the measure `name`, if the episodes have it.
+    pub fn mean_measure(&self, name: &str) -> Option<f64> {
+        let values: Vec<f64> = self
+            .measures
+            .iter()
+            .filter_map(|m| m.iter().find(|(n, _)| *n == name).map(|(_, v)| *v))
+            .collect();
+        (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
     }
 
     /// Population standard deviation of the returns.
@@ -70,6 +82,7 @@ pub fn run_episodes(
     video: Option<&Path>,
 ) -> Result<EvalOutcome> {
     let mut returns = Vec::new();
+    let mut measures = Vec::new();
     for (i, seed) in seeds.into_iter().enumerate() {
         let mut obs = env.reset(Some(seed))?;
         let mut frames = (i == 0 && video.is_some()).then(EvalVideo::default);
@@ -97,9 +110,11 @@ pub fn run_episodes(
             f.write_gif(path)?;
         }
         returns.push(ret);
+        measures.push(env.episode_measures());
     }
     Ok(EvalOutcome {
         returns,
+        measures,
         weights: agent.weights_fingerprint(),
     })
 }

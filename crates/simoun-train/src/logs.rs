@@ -24,8 +24,12 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
     "train/beta",
     "train/intrinsic_reward",
 ];
-/// Header of `eval.csv`.
-pub const EVAL_HEADER: &str = "env_step,mean_return,std_return,episodes";
+/// Header of `eval.csv`: the return, then the driving task's Table 2 measures (means over
+/// the episodes; empty for tasks without them), whose names [`EVAL_MEASURES`] lists.
+pub const EVAL_HEADER: &str =
+    "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct";
+/// The episode measures `eval.csv` logs after its first four columns, in its order.
+pub const EVAL_MEASURES: [&str; 4] = ["distance_m", "crash_intensity", "steer_pct", "brake_pct"];
 
 /// A log that cannot be continued: which file, which line, what is wrong.
 #[derive(Debug, thiserror::Error)]
@@ -228,6 +232,12 @@ pub fn cell(v: Option<f32>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn eval_measures_name_the_csv_columns() {
+        let columns: Vec<&str> = EVAL_HEADER.split(',').skip(4).collect();
+        assert_eq!(columns, EVAL_MEASURES);
+    }
 
     #[test]
     fn tensorboard_tags_name_the_csv_columns() {

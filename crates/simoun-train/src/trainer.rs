@@ -4,7 +4,9 @@ use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{NonFinitePolicy, ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
-use crate::logs::{CsvLog, EVAL_HEADER, KeepRows, TRAIN_HEADER, TRAIN_STAT_TAGS, cell};
+use crate::logs::{
+    CsvLog, EVAL_HEADER, EVAL_MEASURES, KeepRows, TRAIN_HEADER, TRAIN_STAT_TAGS, cell,
+};
 use crate::progress::Progress;
 use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
 use crate::tensorboard::EventLog;
@@ -665,12 +667,19 @@ impl Trainer {
             .map(|i| evaluation_seed(self.config.seed, self.env_step, i));
         let outcome = run_episodes(self.eval_env.as_mut(), &self.agent, seeds, video.as_deref())?;
         let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
-        self.eval_log.row(&[
+        let mut row = vec![
             self.env_step.to_string(),
             format!("{mean:.4}"),
             format!("{std:.4}"),
             n.to_string(),
-        ])?;
+        ];
+        row.extend(EVAL_MEASURES.iter().map(|name| {
+            outcome
+                .mean_measure(name)
+                .map(|v| format!("{v:.4}"))
+                .unwrap_or_default()
+        }));
+        self.eval_log.row(&row)?;
         self.events.scalars(
             self.env_step,
             &[

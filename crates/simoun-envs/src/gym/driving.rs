@@ -115,15 +115,24 @@ impl DrivingConfig {
 
     /// Eq. 1 for the state after a step and the steering value applied in it.
     pub fn reward(&self, ego: &EgoState, steer: f32) -> f64 {
-        let progress = (ego.velocity[0] * ego.lane_direction[0]
-            + ego.velocity[1] * ego.lane_direction[1])
-            * self.dt();
-        let impulse = if ego.crashed {
+        self.progress(ego)
+            - self.collision_weight * self.impulse(ego)
+            - self.steer_weight * f64::from(steer.abs())
+    }
+
+    /// Eq. 1's first term: the distance along the road in this step, m.
+    pub fn progress(&self, ego: &EgoState) -> f64 {
+        (ego.velocity[0] * ego.lane_direction[0] + ego.velocity[1] * ego.lane_direction[1])
+            * self.dt()
+    }
+
+    /// The collision impulse of this step (0 unless crashed).
+    pub fn impulse(&self, ego: &EgoState) -> f64 {
+        if ego.crashed {
             self.vehicle_mass * ego.speed.abs()
         } else {
             0.0
-        };
-        progress - self.collision_weight * impulse - self.steer_weight * f64::from(steer.abs())
+        }
     }
 }
 
@@ -142,6 +151,36 @@ pub struct EgoState {
     pub position: [f64; 2],
 }
 
+/// Table 2's measures of one episode, summed over its env steps.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DrivingMeasures {
+    /// Distance travelled along the road, m: the sum of `v . u_highway * dt`.
+    pub distance_m: f64,
+    /// Crash intensity: the sum of the collision impulse (`mass * speed` at each crashed
+    /// step, kg m/s), the term Eq. 1 weights by `collision_weight`.
+    pub crash_intensity: f64,
+    /// Sum of `|steer|` (steer in [-1, 1]).
+    pub steer: f64,
+    /// Sum of the brake (`max(0, -thrust)`, thrust in [-1, 1]).
+    pub brake: f64,
+    /// Env steps.
+    pub steps: u64,
+}
+
+impl DrivingMeasures {
+    /// As `eval.csv` logs them: distance (m), crash intensity, and the average steer and
+    /// brake in % of their range's magnitude.
+    pub fn named(&self) -> Vec<(&'static str, f64)> {
+        let per_step = |sum: f64| 100.0 * sum / self.steps.max(1) as f64;
+        vec![
+            ("distance_m", self.distance_m),
+            ("crash_intensity", self.crash_intensity),
+            ("steer_pct", per_step(self.steer)),
+            ("brake_pct", per_step(self.brake)),
+        ]
+    }
+}
+
 /// highway-env with the paper's action, episode length and reward.
 #[derive(Debug)]
 pub struct DrivingEnv {
@@ -149,6 +188,7 @@ pub struct DrivingEnv {
     config: DrivingConfig,
     spec: EnvSpec,
     ego: EgoState,
+    measures: DrivingMeasures,
 }
 
 impl DrivingEnv {
@@ -170,12 +210,18 @@ impl DrivingEnv {
             config,
             spec,
             ego: EgoState::default(),
+            measures: DrivingMeasures::default(),
         })
     }
 
     /// The settings.
     pub fn config(&self) -> &DrivingConfig {
         &self.config
+    }
+
+    /// The measures of the episode so far.
+    pub fn measures(&self) -> DrivingMeasures {
+        self.measures
     }
 
     /// The ego state after the last step (or reset), as the reward read it.
@@ -206,12 +252,19 @@ impl Env for DrivingEnv {
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
         let obs = self.gym.reset(seed)?;
         self.ego = self.read_ego()?;
+        self.measures = DrivingMeasures::default();
         Ok(obs)
     }
 
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
         let outcome = self.gym.act(action)?;
         self.ego = self.read_ego()?;
+        let m = &mut self.measures;
+        m.distance_m += self.config.progress(&self.ego);
+        m.crash_intensity += self.config.impulse(&self.ego);
+        m.steer += f64::from(action[1].clamp(-1.0, 1.0).abs());
+        m.brake += f64::from((-action[0]).clamp(0.0, 1.0));
+        m.steps += 1;
         Ok(Outcome {
             reward: self.config.reward(&self.ego, action[1]),
             ..outcome
@@ -224,5 +277,9 @@ impl Env for DrivingEnv {
 
     fn render(&mut self) -> Result<Pixels, EnvError> {
         self.gym.render()
+    }
+
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        self.measures.named()
     }
 }

@@ -9,5 +9,5 @@ pub mod driving;
 mod python;
 
 pub use adapter::{FrameSource, GymConfig, GymEnv, ImageLayout};
-pub use driving::{DrivingConfig, DrivingEnv, EgoState};
+pub use driving::{DrivingConfig, DrivingEnv, DrivingMeasures, EgoState};
 pub use python::VENV_VAR;

@@ -80,4 +80,8 @@ impl<E: Env> Env for ActionRepeat<E> {
     fn render(&mut self) -> Result<Pixels, EnvError> {
         self.inner.render()
     }
+
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        self.inner.episode_measures()
+    }
 }

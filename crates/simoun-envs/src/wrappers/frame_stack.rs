@@ -102,4 +102,8 @@ impl<E: Env> Env for FrameStack<E> {
     fn render(&mut self) -> Result<Pixels, EnvError> {
         self.inner.render()
     }
+
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        self.inner.episode_measures()
+    }
 }

@@ -288,4 +288,8 @@ impl<E: Env> Env for Weather<E> {
         let p = self.inner.render()?;
         Ok(self.paint(p))
     }
+
+    fn episode_measures(&self) -> Vec<(&'static str, f64)> {
+        self.inner.episode_measures()
+    }
 }
