@@ -317,6 +317,44 @@ impl Experiment {
     }
 }
 
+/// The file in a run directory that holds the `simoun train` arguments a sweep started the
+/// run with, one per line.
+pub const SWEEP_ARGS_FILE: &str = "sweep-args.txt";
+
+impl Run {
+    /// Records the arguments the run starts with (before `simoun train` creates it).
+    pub fn record_args(&self) -> Result<()> {
+        std::fs::create_dir_all(&self.dir)
+            .with_context(|| format!("creating {}", self.dir.display()))?;
+        let path = self.dir.join(SWEEP_ARGS_FILE);
+        std::fs::write(&path, self.train_args.join("\n") + "\n")
+            .with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// How the experiment file's arguments for this run differ from those it was started
+    /// with (`None`: the same, or a run started before they were recorded): a resumed run
+    /// goes on with its own config, so an edited experiment would silently not apply.
+    pub fn changed_args(&self) -> Option<String> {
+        let recorded = std::fs::read_to_string(self.dir.join(SWEEP_ARGS_FILE)).ok()?;
+        let was: Vec<&str> = recorded.lines().collect();
+        let now: Vec<&str> = self.train_args.iter().map(String::as_str).collect();
+        if was == now {
+            return None;
+        }
+        let only = |a: &[&str], b: &[&str]| -> Vec<String> {
+            a.iter()
+                .filter(|x| !b.contains(x) && !x.starts_with("--"))
+                .map(|x| x.to_string())
+                .collect()
+        };
+        Some(format!(
+            "started with {} where the experiment file now gives {}",
+            only(&was, &now).join(" "),
+            only(&now, &was).join(" ")
+        ))
+    }
+}
+
 /// Where a run stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunStatus {

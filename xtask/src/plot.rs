@@ -67,7 +67,7 @@ pub fn read_eval_rows(path: &Path) -> Result<Vec<EvalRow>> {
         .unwrap_or_default();
     if header.first() != Some(&"env_step") {
         bail!(
-            "{}: the header does not start with `env_step`",
+            "{}: no `env_step` column first in the header",
             path.display()
         );
     }
@@ -203,6 +203,7 @@ const COLORS: [(u8, u8, u8); 8] = [
 
 /// Draws the curves into an SVG at `out`.
 fn draw(curves: &[Curve], title: &str, out: &Path) -> Result<()> {
+    crate::fonts::register(None)?;
     let root = SVGBackend::new(out, (780, 480)).into_drawing_area();
     draw_on(&root, curves, title, None)?;
     root.present()
@@ -298,7 +299,6 @@ where
 
 /// Runs `cargo xtask plot`.
 pub fn run(args: &PlotArgs) -> Result<()> {
-    crate::fonts::register(None)?;
     let out = match (&args.out, args.dirs.as_slice()) {
         (Some(out), _) => out.clone(),
         (None, [one]) => Path::new(one.split('=').next().unwrap_or(one)).join("learning_curve.svg"),

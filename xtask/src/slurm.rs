@@ -62,6 +62,19 @@ pub fn submit(
         .into_iter()
         .filter(|r| RunStatus::of(r) != RunStatus::Finished)
         .collect();
+    // A run started with other arguments would resume with its own config, not the
+    // file's: refuse before anything is submitted.
+    if let Some((run, change)) = runs.iter().find_map(|r| r.changed_args().map(|c| (r, c))) {
+        bail!(
+            "{}: {change}; move the run away to start it afresh, or restore the experiment file",
+            run.dir.display()
+        );
+    }
+    if !options.dry_run {
+        for run in runs.iter().filter(|r| RunStatus::of(r) == RunStatus::New) {
+            run.record_args()?;
+        }
+    }
     let dir = runs_root.join(&experiment.name).join("slurm");
     std::fs::create_dir_all(dir.join("logs"))
         .with_context(|| format!("creating {}", dir.display()))?;

@@ -107,6 +107,11 @@ pub fn plan(root: &Path, args: &SweepArgs) -> Result<()> {
     );
     for run in &runs {
         let status = RunStatus::of(run);
+        if let Some(change) = run.changed_args() {
+            println!("{:<9} {}", "CHANGED", run.dir.display());
+            println!("          {change}: move the run away or restore the file");
+            continue;
+        }
         println!("{:<9} {}", status.label(), run.dir.display());
         let command = match status {
             RunStatus::New => format!("simoun train {}", run.train_args.join(" ")),
@@ -129,19 +134,27 @@ struct Running {
 /// finished or has failed.
 pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> {
     let (experiment, runs) = load(root, args)?;
-    let todo: Vec<Run> = runs
+    let (changed, todo): (Vec<Run>, Vec<Run>) = runs
         .into_iter()
         .filter(|r| RunStatus::of(r) != RunStatus::Finished)
-        .collect();
+        .partition(|r| RunStatus::of(r) == RunStatus::Interrupted && r.changed_args().is_some());
+    for r in &changed {
+        println!(
+            "CHANGED   {}: {}; it is not resumed (move it away to start it afresh, or \
+             restore the experiment file)",
+            r.dir.display(),
+            r.changed_args().unwrap_or_default()
+        );
+    }
     println!(
         "sweep {}: {} runs to start or resume, {jobs} at a time",
         experiment.name,
         todo.len()
     );
-    if todo.is_empty() {
+    if todo.is_empty() && changed.is_empty() {
         return Ok(());
     }
-    let simoun = simoun_binary(root, cargo, true)?;
+    let simoun = simoun_binary(root, cargo, !todo.is_empty())?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = (cores / jobs as usize).max(1);
     let mut queue = todo.into_iter();
@@ -187,6 +200,13 @@ pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> 
         experiment.name,
         failed.len()
     );
+    if !changed.is_empty() {
+        bail!(
+            "{} runs were started with other arguments than {} now gives (named above)",
+            changed.len(),
+            args.experiment
+        );
+    }
     if !failed.is_empty() {
         bail!(
             "{} runs failed (their logs are named above); `cargo xtask sweep run {}` again \
@@ -218,6 +238,7 @@ fn start(simoun: &Path, run: Run, threads: usize) -> Result<Running> {
             command.arg("--resume").arg(&run.dir);
         }
         _ => {
+            run.record_args()?;
             command.args(&run.train_args);
         }
     }
@@ -257,6 +278,10 @@ printf 'env_step,mean_return,std_return,episodes
 2000,5,0,1
 ' > "$dir/eval.csv"
 "#;
+
+    fn experiment_runs(root: &Path, args: &SweepArgs) -> Vec<Run> {
+        load(root, args).unwrap().1
+    }
 
     #[test]
     fn a_sweep_skips_finished_runs_resumes_interrupted_ones_and_names_failures() {
@@ -309,6 +334,39 @@ printf 'env_step,mean_return,std_return,episodes
             format!("train --resume {}", seed2.display()),
             "{third}"
         );
+
+        // An edited experiment does not resume a run started with other arguments.
+        std::fs::write(
+            seed2.join("eval.csv"),
+            "env_step,mean_return,std_return,episodes\n0,1,0,1\n",
+        )
+        .unwrap();
+        std::fs::write(
+            base.join("experiments/t.toml"),
+            text.replace(
+                "env_steps = 2000",
+                "env_steps = 2000\nset = [\"batch_size=7\"]",
+            ),
+        )
+        .unwrap();
+        let err = run(&base, &args, 1, "cargo").unwrap_err().to_string();
+        assert!(
+            err.contains("1 runs were started with other arguments"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&calls).unwrap(),
+            third,
+            "the changed run is not resumed"
+        );
+        let change = experiment_runs(&base, &args)
+            .into_iter()
+            .find(|r| r.dir == seed2)
+            .unwrap()
+            .changed_args()
+            .unwrap();
+        assert!(change.contains("batch_size=7"), "{change}");
+        std::fs::write(base.join("experiments/t.toml"), text).unwrap();
 
         let failing = SweepArgs {
             experiment: base.join("experiments/f.toml").display().to_string(),

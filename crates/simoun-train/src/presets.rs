@@ -45,20 +45,30 @@ pub fn preset_tasks() -> Vec<&'static str> {
 
 /// The preset of `task`, parsed; an unknown task is an error listing the known ones.
 pub fn preset(task: &str) -> Result<TrainConfig, ConfigError> {
-    let (_, text) = PRESETS
-        .iter()
-        .find(|(name, _)| *name == task)
-        .ok_or_else(|| ConfigError::Invalid {
-            key: "task".into(),
-            reason: format!(
-                "unknown task `{task}`; known: {}",
-                preset_tasks().join(", ")
-            ),
-        })?;
+    let text = embedded(&PRESETS, "task", task)?;
     toml::from_str(text).map_err(|e| ConfigError::File {
         path: format!("configs/tasks/{task}.toml (embedded)"),
         reason: e.to_string(),
     })
+}
+
+/// The text of the embedded file `name` of `list`, or an error under `key` that lists the
+/// known names.
+fn embedded(
+    list: &[(&str, &'static str)],
+    key: &str,
+    name: &str,
+) -> Result<&'static str, ConfigError> {
+    list.iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
+        .ok_or_else(|| ConfigError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "unknown {key} `{name}`; known: {}",
+                list.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+            ),
+        })
 }
 
 /// The agent presets: name and file contents.
@@ -89,17 +99,7 @@ pub fn agent_names() -> Vec<&'static str> {
 /// The agent preset `name` as a table to merge over a config, with the file it came from
 /// (for error messages); an unknown name is an error listing the known ones.
 pub fn agent_preset(name: &str) -> Result<(toml::Table, String), ConfigError> {
-    let (_, text) =
-        AGENTS
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| ConfigError::Invalid {
-                key: "agent".into(),
-                reason: format!(
-                    "unknown agent `{name}`; known: {}",
-                    agent_names().join(", ")
-                ),
-            })?;
+    let text = embedded(&AGENTS, "agent", name)?;
     let file = format!("configs/agents/{name}.toml (embedded)");
     let table = text.parse::<toml::Table>().map_err(|e| ConfigError::File {
         path: file.clone(),
