@@ -47,6 +47,7 @@ struct RunRecord {
     dir: PathBuf,
     evals: Vec<EvalRow>,
     config_hash: Option<String>,
+    eval_every: Option<u64>,
     versions: Vec<String>,
     reached: Option<u64>,
 }
@@ -59,9 +60,15 @@ impl RunRecord {
         } else {
             Vec::new()
         };
-        let config_hash = std::fs::read(dir.join("config.toml"))
-            .ok()
-            .map(|bytes| format!("{:016x}", fnv1a(&bytes)));
+        let config = std::fs::read(dir.join("config.toml")).ok();
+        let config_hash = config
+            .as_ref()
+            .map(|bytes| format!("{:016x}", fnv1a(bytes)));
+        let eval_every = config
+            .and_then(|bytes| String::from_utf8(bytes).ok())
+            .and_then(|text| text.parse::<toml::Table>().ok())
+            .and_then(|t| t.get("eval_every").and_then(|v| v.as_integer()))
+            .map(|n| n as u64);
         // `env_step,code_version` rows, one per start or resume (runs of older builds
         // have none).
         let versions = std::fs::read_to_string(dir.join("versions.csv"))
@@ -84,17 +91,22 @@ impl RunRecord {
             dir,
             evals,
             config_hash,
+            eval_every,
             versions,
             reached,
         })
     }
 
-    /// The value of `column` evaluated at exactly `step`.
-    fn at(&self, step: u64, column: &str) -> Option<f64> {
+    /// The evaluation that stands for env step `point`: the first at or after it within
+    /// one evaluation interval (a run resumed from a SIGTERM checkpoint, which cuts an
+    /// episode, evaluates at shifted steps: 20936 for 20000), with its step and the value
+    /// of `column`.
+    fn at(&self, point: u64, column: &str) -> Option<(u64, f64)> {
+        let window = self.eval_every.unwrap_or(1).max(1);
         self.evals
             .iter()
-            .find(|e| e.step == step)
-            .and_then(|e| e.values.get(column).copied())
+            .find(|e| e.step >= point && e.step < point + window)
+            .and_then(|e| e.values.get(column).map(|v| (e.step, *v)))
     }
 
     fn state(&self, budget: u64) -> String {
@@ -169,24 +181,37 @@ fn format_value(mean: f64, std: Option<f64>) -> String {
     }
 }
 
-/// One cell of our results: every seed's value at `point`, or why some are missing.
+/// One cell of our results: every seed's value at `point`, or why some are missing; the
+/// steps actually evaluated are named where they are not `point`.
 fn our_cell(runs: &[&RunRecord], point: u64, column: &str) -> String {
-    let values: Vec<f64> = runs.iter().filter_map(|r| r.at(point, column)).collect();
+    let found: Vec<(u64, f64)> = runs.iter().filter_map(|r| r.at(point, column)).collect();
     let seeds = runs.len();
-    if values.is_empty() {
+    if found.is_empty() {
         let reached = runs.iter().filter_map(|r| r.reached).max();
         return match reached {
             None => "not started".into(),
             Some(s) => format!("not reached (at {s})"),
         };
     }
+    let values: Vec<f64> = found.iter().map(|(_, v)| *v).collect();
     let (mean, std) = mean_std(&values);
-    let cell = format_value(mean, Some(std));
-    match values.len() {
-        n if n == seeds && n == 1 => format!("{cell} (1 seed)"),
-        n if n == seeds => cell,
-        n => format!("{cell} ({n} of {seeds} seeds)"),
+    let mut cell = format_value(mean, Some(std));
+    match found.len() {
+        n if n == seeds && n == 1 => cell.push_str(" (1 seed)"),
+        n if n == seeds => {}
+        n => cell.push_str(&format!(" ({n} of {seeds} seeds)")),
     }
+    let mut shifted: Vec<u64> = found
+        .iter()
+        .map(|(s, _)| *s)
+        .filter(|s| *s != point)
+        .collect();
+    shifted.dedup();
+    if !shifted.is_empty() {
+        let steps: Vec<String> = shifted.iter().map(u64::to_string).collect();
+        cell.push_str(&format!(" (evaluated at {})", steps.join(", ")));
+    }
+    cell
 }
 
 /// The paper's method for a variant: its agent preset, or Simoun's when it has none.
@@ -497,6 +522,12 @@ mod tests {
             &run("drq", 2).join("eval.csv"),
             &eval(&[(0, 7.0), (1000, 60.0)]),
         );
+        // curl seed 2 resumed from a SIGTERM checkpoint: its evaluation 936 steps late.
+        write(
+            &run("curl", 2).join("eval.csv"),
+            &eval(&[(0, 1.0), (1936, 40.0)]),
+        );
+        write(&run("curl", 2).join("config.toml"), "eval_every = 1000\n");
         let args = ReportArgs {
             exp_dir: runs.clone(),
             experiment: None,
@@ -506,11 +537,18 @@ mod tests {
         run_report(&root, &args);
         let md = std::fs::read_to_string(root.join("out/report.md")).unwrap();
         // simoun at 2000: 400 ± 100 over two seeds, paper 851 ± 14 beside it.
+        // At 1000, curl's seed 2 stands in with its evaluation at 1936, named; at 2000 it
+        // has none within the interval.
+        let row_1000 = "| cartpole-swingup | 150 ± 50 | – | 55.0 ± 5.0 | – \
+                        | 40.0 ± 0.0 (1 of 2 seeds) (evaluated at 1936) | – |";
+        assert!(md.contains(row_1000), "{md}");
+        let row_2000 = "| cartpole-swingup | 400 ± 100 | 851 ± 14 | 70.0 ± 0.0 (1 of 2 seeds) \
+                        | – | not reached (at 1936) | – |";
+        assert!(md.contains(row_2000), "{md}");
         assert!(
-            md.contains("| cartpole-swingup | 150 ± 50 | – | 55.0 ± 5.0 | – | not started | – |"),
+            md.contains("| curl | cartpole-swingup | 2 | at env step 1936 of 2000 |"),
             "{md}"
         );
-        assert!(md.contains("| cartpole-swingup | 400 ± 100 | 851 ± 14 | 70.0 ± 0.0 (1 of 2 seeds) | – | not started | – |"), "{md}");
         assert!(md.contains("abc (from 0); def (from 1000)"), "{md}");
         assert!(
             md.contains("| drq | cartpole-swingup | 2 | at env step 1000 of 2000 |"),
