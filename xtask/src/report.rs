@@ -195,7 +195,8 @@ fn our_cell(runs: &[&RunRecord], point: u64, column: &str) -> String {
     }
     let values: Vec<f64> = found.iter().map(|(_, v)| *v).collect();
     let (mean, std) = mean_std(&values);
-    let mut cell = format_value(mean, Some(std));
+    // One value has no spread over seeds to show.
+    let mut cell = format_value(mean, (values.len() > 1).then_some(std));
     match found.len() {
         n if n == seeds && n == 1 => cell.push_str(" (1 seed)"),
         n if n == seeds => {}
@@ -343,7 +344,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
          evaluation return (mean action) at that env step; a run short of it says where it \
          stands.\n",
         args.exp_dir.display(),
-        file.display(),
+        file.strip_prefix(root).unwrap_or(&file).display(),
         variants.len(),
         experiment.tasks.len(),
         experiment.seeds.len(),
@@ -540,9 +541,9 @@ mod tests {
         // At 1000, curl's seed 2 stands in with its evaluation at 1936, named; at 2000 it
         // has none within the interval.
         let row_1000 = "| cartpole-swingup | 150 ± 50 | – | 55.0 ± 5.0 | – \
-                        | 40.0 ± 0.0 (1 of 2 seeds) (evaluated at 1936) | – |";
+                        | 40.0 (1 of 2 seeds) (evaluated at 1936) | – |";
         assert!(md.contains(row_1000), "{md}");
-        let row_2000 = "| cartpole-swingup | 400 ± 100 | 851 ± 14 | 70.0 ± 0.0 (1 of 2 seeds) \
+        let row_2000 = "| cartpole-swingup | 400 ± 100 | 851 ± 14 | 70.0 (1 of 2 seeds) \
                         | – | not reached (at 1936) | – |";
         assert!(md.contains(row_2000), "{md}");
         assert!(
