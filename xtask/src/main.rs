@@ -38,6 +38,9 @@ enum XCommand {
     /// Setup, then evaluate a saved run (`cargo xtask eval --help`).
     #[command(disable_help_flag = true)]
     Eval(PassThrough),
+    /// Setup, then the embedding analysis of a run (Table A7; `cargo xtask analyze --help`).
+    #[command(disable_help_flag = true)]
+    Analyze(PassThrough),
     /// Setup, then run benchmarks (`cargo xtask bench --help`; docs/performance.md).
     #[command(disable_help_flag = true)]
     Bench(PassThrough),
@@ -89,6 +92,7 @@ fn main() -> Result<()> {
         }
         XCommand::Train(p) => ("train", p.args),
         XCommand::Eval(p) => ("eval", p.args),
+        XCommand::Analyze(p) => ("analyze", p.args),
         XCommand::Bench(p) => ("bench", p.args),
         XCommand::Sweep {
             command: sweep::SweepCommand::Run { sweep, jobs },

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod code_version;
 pub mod config;
+pub mod embedding_analysis;
 pub mod episode_means;
 pub mod eval_video;
 pub mod evaluation;

@@ -30,6 +30,9 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate a run's last checkpoint (or an earlier kept one) with the mean action.
     Eval(EvalArgs),
+    /// The embedding analysis of Table A7: what `|f^m_t|` and the appearance change share
+    /// over replay states, at initialisation and at the last checkpoint.
+    Analyze(AnalyzeArgs),
     /// Benchmarks, each measured side by side with its reference (docs/performance.md).
     Bench {
         #[command(subcommand)]
@@ -129,6 +132,21 @@ struct EvalArgs {
     /// row) to this file, which must be outside the run directory.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct AnalyzeArgs {
+    /// The run directory (read only).
+    run_dir: PathBuf,
+    /// States sampled from the run's replay.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(10..))]
+    states: u64,
+    /// Neighbours of the KSG estimator.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
+    k: u64,
+    /// Seed of the states' sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -236,6 +254,7 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train(args) => train(args),
         Command::Eval(args) => eval(args),
+        Command::Analyze(args) => analyze(args),
         Command::Bench { part } => bench(part),
         Command::Config {
             action:
@@ -318,6 +337,33 @@ fn train(args: TrainArgs) -> Result<()> {
             "stopped by a signal at env step {} with a checkpoint; continue with: simoun train --resume {}",
             trainer.env_step(),
             trainer.run_dir().display()
+        );
+    }
+    Ok(())
+}
+
+fn analyze(args: AnalyzeArgs) -> Result<()> {
+    simoun_train::thread_pool::configure(false)?;
+    let (step, rows) = simoun_train::embedding_analysis::analyze_run(
+        &args.run_dir,
+        args.states as usize,
+        args.k as usize,
+        args.seed,
+    )?;
+    println!(
+        "embedding analysis of {} (Table A7), checkpoint at env step {step}: {} replay states; \
+         KSG mutual information (estimator 1, k = {}, max-norm, nats) between |f^m_t| and \
+         |f^a_{{t-1}} - f^a_{{t-2}}| + |f^a_t - f^a_{{t-1}}|, and their Pearson correlation over \
+         elements",
+        args.run_dir.display(),
+        args.states,
+        args.k
+    );
+    println!("  {:<20} {:>12} {:>10}", "encoder", "MI (nats)", "Pearson");
+    for r in rows {
+        println!(
+            "  {:<20} {:>12.4} {:>10.4}",
+            r.encoder, r.mutual_information, r.pearson
         );
     }
     Ok(())

@@ -1,0 +1,129 @@
+//! `simoun analyze RUN_DIR`: the embedding analysis of supplementary Table A7 for a run.
+//! Over states sampled from the run's replay, how much the motion feature `|f^m_t|` and
+//! the appearance features' frame-to-frame change `|f^a_{t-1} - f^a_{t-2}| + |f^a_t -
+//! f^a_{t-1}|` share: their mutual information (KSG, `simoun-analysis`) and the Pearson
+//! correlation of their elements, for the encoder at initialisation (the run's seed) and
+//! at the run's last checkpoint. Reads the checkpoint and writes nothing.
+
+use crate::checkpoint;
+use crate::trainer::Trainer;
+use anyhow::{Context, Result, bail};
+use burn::module::Module;
+use rand::SeedableRng;
+use simoun_replay::ReplayBuffer;
+use simoun_sac::Agent;
+use std::path::Path;
+
+/// One row of the table: an encoder and what its two quantities share.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbeddingRow {
+    /// Which encoder: `initialisation` or `env step N`.
+    pub encoder: String,
+    /// KSG's estimate, nats.
+    pub mutual_information: f64,
+    /// Pearson correlation over the elements.
+    pub pearson: f64,
+}
+
+/// The analysis of `run_dir`'s last checkpoint over `states` replay states drawn with
+/// `seed`, KSG with `k` neighbours. Returns the checkpoint's env step and the rows
+/// (initialisation first).
+pub fn analyze_run(
+    run_dir: &Path,
+    states: usize,
+    k: usize,
+    seed: u64,
+) -> Result<(u64, Vec<EmbeddingRow>)> {
+    let dir = checkpoint::locate(run_dir)
+        .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
+    let state = checkpoint::load_state(&dir)?;
+    let config = &state.config;
+    let frames = match &config.agent.encoder {
+        Some(e) if e.architecture == simoun_nn::EncoderArchitecture::DualPath => e.frames,
+        _ => bail!(
+            "{}: the embedding analysis reads the motion and appearance paths, so it needs a \
+             pixel run with the dual-path encoder",
+            run_dir.display()
+        ),
+    };
+    if frames < 3 {
+        bail!("the appearance change of Table A7 spans three frames; this run has k = {frames}");
+    }
+    let replay = ReplayBuffer::<u8>::load(&dir.join("replay.bin"), None)?;
+    if replay.len() < states {
+        bail!(
+            "the replay holds {} transitions, fewer than the {states} states asked for",
+            replay.len()
+        );
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let batch = replay.sample(states, &mut rng)?;
+    let (_, initial, _) = Trainer::env_and_agent(config)?;
+    let (_, mut trained, _) = Trainer::env_and_agent(config)?;
+    trained.restore(&state.agent)?;
+    let [h, w] = config.frame_dims();
+    let rows = [
+        ("initialisation".to_string(), &initial),
+        (format!("env step {}", state.env_step), &trained),
+    ]
+    .into_iter()
+    .map(|(name, agent)| {
+        let (motion, change) = features(agent, &batch.obs, states, [frames, h, w])?;
+        let flat = |v: &[Vec<f64>]| v.iter().flatten().copied().collect::<Vec<f64>>();
+        Ok(EmbeddingRow {
+            encoder: name,
+            mutual_information: simoun_analysis::ksg_mutual_information(&motion, &change, k)?,
+            pearson: simoun_analysis::pearson(&flat(&motion), &flat(&change))?,
+        })
+    })
+    .collect::<Result<Vec<_>>>()?;
+    Ok((state.env_step, rows))
+}
+
+/// One vector per state.
+type Samples = Vec<Vec<f64>>;
+
+/// `|f^m_t|` and `|f^a_{t-1} - f^a_{t-2}| + |f^a_t - f^a_{t-1}|` of each stack in `obs`
+/// (`n` stacks of `[k, 3, h, w]` bytes), in chunks.
+fn features(
+    agent: &Agent,
+    obs: &[u8],
+    n: usize,
+    [k, h, w]: [usize; 3],
+) -> Result<(Samples, Samples)> {
+    let encoder = agent
+        .encoder()
+        .and_then(|e| e.dual_path())
+        .context("a dual-path encoder")?
+        .clone()
+        .no_grad();
+    let per_stack = k * 3 * h * w;
+    let (mut motion, mut change) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let host = |t: burn::tensor::Tensor<2>| -> Samples {
+        let [rows, cols] = t.dims();
+        let v = t
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        (0..rows)
+            .map(|r| {
+                v[r * cols..(r + 1) * cols]
+                    .iter()
+                    .map(|&x| f64::from(x))
+                    .collect()
+            })
+            .collect()
+    };
+    for start in (0..n).step_by(64) {
+        let b = 64.min(n - start);
+        let bytes = &obs[start * per_stack..(start + b) * per_stack];
+        let stacks = agent.obs_tensor_pixels(bytes, [b, k, 3, h, w]);
+        let (out, f) = encoder.forward_with_frame_features(stacks);
+        let (t2, t1, t0) = (&f[k - 3], &f[k - 2], &f[k - 1]);
+        let a = (t1.clone() - t2.clone()).abs() + (t0.clone() - t1.clone()).abs();
+        motion.extend(host(out.motion.abs()));
+        change.extend(host(a));
+    }
+    Ok((motion, change))
+}

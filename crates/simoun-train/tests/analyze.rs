@@ -1,0 +1,100 @@
+//! `simoun analyze RUN_DIR` (Table A7) on a short real pixel run: a row for the encoder at
+//! initialisation and one for the checkpoint, finite and repeatable for a seed; runs it
+//! cannot analyse are refused with the reason.
+
+mod common;
+
+use std::process::Command;
+
+fn analyze(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_simoun"))
+        .arg("analyze")
+        .arg(dir)
+        .args(extra)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_pixel_run_gets_both_rows_and_others_are_refused() {
+    let root = std::env::temp_dir().join(format!("simoun-analyze-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let pixels = root.join("pixels");
+    let mut train = Command::new(env!("CARGO_BIN_EXE_simoun"));
+    train.args(["train", "--run-dir"]).arg(&pixels);
+    for s in [
+        "frame_size=24",
+        "render_size=32",
+        "render_quality=fast",
+        "agent.encoder.height=24",
+        "agent.encoder.width=24",
+        "agent.hidden_dim=16",
+        "agent.aux_hidden_dim=16",
+        "batch_size=4",
+        "init_env_steps=400",
+        "total_env_steps=800",
+        "eval_every=800",
+        "eval_episodes=1",
+        "checkpoint_every=800",
+        "eval_video=false",
+    ] {
+        train.args(["--set", s]);
+    }
+    assert!(train.output().unwrap().status.success());
+    let out = analyze(&pixels, &["--states", "60"]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let row = |name: &str| -> (f64, f64) {
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap();
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .rev()
+            .take(2)
+            .map(|x| x.parse().unwrap())
+            .collect();
+        (v[1], v[0])
+    };
+    for name in ["initialisation", "env step 800"] {
+        let (mi, r) = row(name);
+        assert!(mi.is_finite() && (-1.0..=1.0).contains(&r), "{text}");
+    }
+    assert_eq!(
+        analyze(&pixels, &["--states", "60"]).stdout,
+        out.stdout,
+        "the same seed gives the same table"
+    );
+    let too_many = analyze(&pixels, &["--states", "5000"]);
+    assert!(String::from_utf8_lossy(&too_many.stderr).contains("fewer than the 5000 states"));
+
+    let state = root.join("state");
+    assert!(
+        common::state_run(
+            &state,
+            &[
+                "total_env_steps=300",
+                "init_env_steps=300",
+                "eval_episodes=1"
+            ]
+        )
+        .output()
+        .unwrap()
+        .status
+        .success()
+    );
+    let refused = analyze(&state, &[]);
+    assert!(
+        String::from_utf8_lossy(&refused.stderr)
+            .contains("needs a pixel run with the dual-path encoder"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
