@@ -19,14 +19,17 @@ use std::path::Path;
 pub struct EmbeddingRow {
     /// Which encoder: `initialisation` or `env step N`.
     pub encoder: String,
-    /// KSG's estimate, nats.
+    /// KSG's estimate between the two 50-d vectors, nats.
     pub mutual_information: f64,
+    /// The mean over the 50 feature units of KSG's estimate between unit `j` of each
+    /// (1-d against 1-d), nats: the paper does not say which it reports.
+    pub unit_mutual_information: f64,
     /// Pearson correlation over the elements.
     pub pearson: f64,
 }
 
-/// The analysis of `run_dir`'s last checkpoint over `states` replay states drawn with
-/// `seed`, KSG with `k` neighbours. Returns the checkpoint's env step and the rows
+/// The analysis of `run_dir`'s last checkpoint over `states` distinct replay states drawn
+/// with `seed`, KSG with `k` neighbours. Returns the checkpoint's env step and the rows
 /// (initialisation first).
 pub fn analyze_run(
     run_dir: &Path,
@@ -56,8 +59,26 @@ pub fn analyze_run(
             replay.len()
         );
     }
+    // Distinct states: the replay samples with replacement, and a repeated sample is a
+    // tie that KSG reads as shared information.
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let batch = replay.sample(states, &mut rng)?;
+    let batch = replay.sample(states * 4, &mut rng)?;
+    let per_stack = batch.obs.len() / batch.size;
+    let mut seen = std::collections::HashSet::new();
+    let distinct: Vec<u8> = batch
+        .obs
+        .chunks(per_stack)
+        .filter(|stack| seen.insert(*stack))
+        .take(states)
+        .flatten()
+        .copied()
+        .collect();
+    if distinct.len() / per_stack < states {
+        bail!(
+            "the replay gave {} distinct states, fewer than the {states} asked for",
+            distinct.len() / per_stack
+        );
+    }
     let (_, initial, _) = Trainer::env_and_agent(config)?;
     let (_, mut trained, _) = Trainer::env_and_agent(config)?;
     trained.restore(&state.agent)?;
@@ -68,10 +89,18 @@ pub fn analyze_run(
     ]
     .into_iter()
     .map(|(name, agent)| {
-        let (motion, change) = features(agent, &batch.obs, states, [frames, h, w])?;
+        let (motion, change) = features(agent, &distinct, states, [frames, h, w])?;
         let flat = |v: &[Vec<f64>]| v.iter().flatten().copied().collect::<Vec<f64>>();
+        let dims = motion[0].len();
+        let unit = |v: &[Vec<f64>], j: usize| v.iter().map(|s| vec![s[j]]).collect::<Samples>();
+        let mut unit_sum = 0.0;
+        for j in 0..dims {
+            unit_sum +=
+                simoun_analysis::ksg_mutual_information(&unit(&motion, j), &unit(&change, j), k)?;
+        }
         Ok(EmbeddingRow {
             encoder: name,
+            unit_mutual_information: unit_sum / dims as f64,
             mutual_information: simoun_analysis::ksg_mutual_information(&motion, &change, k)?,
             pearson: simoun_analysis::pearson(&flat(&motion), &flat(&change))?,
         })

@@ -72,7 +72,7 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
         "the same seed gives the same table"
     );
     let too_many = analyze(&pixels, &["--states", "5000"]);
-    assert!(String::from_utf8_lossy(&too_many.stderr).contains("fewer than the 5000 states"));
+    assert!(String::from_utf8_lossy(&too_many.stderr).contains("fewer than the 5000"));
 
     let state = root.join("state");
     assert!(

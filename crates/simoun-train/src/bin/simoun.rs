@@ -353,17 +353,20 @@ fn analyze(args: AnalyzeArgs) -> Result<()> {
     println!(
         "embedding analysis of {} (Table A7), checkpoint at env step {step}: {} replay states; \
          KSG mutual information (estimator 1, k = {}, max-norm, nats) between |f^m_t| and \
-         |f^a_{{t-1}} - f^a_{{t-2}}| + |f^a_t - f^a_{{t-1}}|, and their Pearson correlation over \
-         elements",
+         |f^a_{{t-1}} - f^a_{{t-2}}| + |f^a_t - f^a_{{t-1}}| as vectors and unit by unit (the \
+         mean over units), and their Pearson correlation over elements",
         args.run_dir.display(),
         args.states,
         args.k
     );
-    println!("  {:<20} {:>12} {:>10}", "encoder", "MI (nats)", "Pearson");
+    println!(
+        "  {:<20} {:>12} {:>14} {:>10}",
+        "encoder", "MI (vectors)", "MI (per unit)", "Pearson"
+    );
     for r in rows {
         println!(
-            "  {:<20} {:>12.4} {:>10.4}",
-            r.encoder, r.mutual_information, r.pearson
+            "  {:<20} {:>12.4} {:>14.4} {:>10.4}",
+            r.encoder, r.mutual_information, r.unit_mutual_information, r.pearson
         );
     }
     Ok(())
