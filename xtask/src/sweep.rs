@@ -134,24 +134,28 @@ struct Running {
 /// finished or has failed.
 pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> {
     let (experiment, runs) = load(root, args)?;
-    let (changed, todo): (Vec<Run>, Vec<Run>) = runs
-        .into_iter()
-        .filter(|r| RunStatus::of(r) != RunStatus::Finished)
-        .partition(|r| RunStatus::of(r) == RunStatus::Interrupted && r.changed_args().is_some());
-    for r in &changed {
-        println!(
-            "CHANGED   {}: {}; it is not resumed (move it away to start it afresh, or \
-             restore the experiment file)",
-            r.dir.display(),
-            r.changed_args().unwrap_or_default()
-        );
+    let mut changed = 0;
+    let mut todo = Vec::new();
+    for run in runs {
+        match RunStatus::of(&run) {
+            RunStatus::Finished => {}
+            RunStatus::Interrupted if let Some(change) = run.changed_args() => {
+                changed += 1;
+                println!(
+                    "CHANGED   {}: {change}; it is not resumed (move it away to start it \
+                     afresh, or restore the experiment file)",
+                    run.dir.display()
+                );
+            }
+            _ => todo.push(run),
+        }
     }
     println!(
         "sweep {}: {} runs to start or resume, {jobs} at a time",
         experiment.name,
         todo.len()
     );
-    if todo.is_empty() && changed.is_empty() {
+    if todo.is_empty() && changed == 0 {
         return Ok(());
     }
     let simoun = simoun_binary(root, cargo, !todo.is_empty())?;
@@ -200,10 +204,10 @@ pub fn run(root: &Path, args: &SweepArgs, jobs: u64, cargo: &str) -> Result<()> 
         experiment.name,
         failed.len()
     );
-    if !changed.is_empty() {
+    if changed > 0 {
         bail!(
             "{} runs were started with other arguments than {} now gives (named above)",
-            changed.len(),
+            changed,
             args.experiment
         );
     }

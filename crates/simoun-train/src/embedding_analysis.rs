@@ -79,8 +79,17 @@ pub fn analyze_run(
             distinct.len() / per_stack
         );
     }
-    let (_, initial, _) = Trainer::env_and_agent(config)?;
-    let (_, mut trained, _) = Trainer::env_and_agent(config)?;
+    // Both agents from one env: the second is made as the first (same seed, same init),
+    // then takes the checkpoint's weights.
+    let (env, initial, device) = Trainer::env_and_agent(config)?;
+    let (state_dim, action_dim) = crate::trainer::dims(env.as_ref());
+    let mut trained = Agent::new(
+        config.agent.clone(),
+        state_dim,
+        action_dim,
+        &device,
+        config.seed,
+    )?;
     trained.restore(&state.agent)?;
     let [h, w] = config.frame_dims();
     let rows = [

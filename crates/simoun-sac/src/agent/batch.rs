@@ -6,6 +6,7 @@ use burn::tensor::{Tensor, TensorData};
 use rayon::prelude::*;
 use simoun_losses::{Augmentation, crop, random_conv, random_shift};
 use simoun_replay::Batch;
+use std::borrow::Cow;
 
 /// A batch on the device: observations as `[B, k, 3, H, W]` in `[0, 1]` for pixels or
 /// `[B, S]` for states (then stored as `[B, 1, 1, 1, S]`).
@@ -60,15 +61,7 @@ impl Agent {
             }
             other => other,
         };
-        // The frames at the encoder's size: the stored ones, or their center crop.
-        let centered = |bytes: &[u8]| -> Vec<u8> {
-            if stored == size {
-                bytes.to_vec()
-            } else {
-                crop(bytes, b, stored, size, None)
-            }
-        };
-        let obs_bytes = centered(&batch.obs);
+        let obs_bytes = centered(&batch.obs, b, stored, size);
         let obs = to_tensor(&obs_bytes);
         let conv = self
             .config
@@ -93,12 +86,22 @@ impl Agent {
             ),
         };
         let (obs, next_obs, extra_obs, extra_next_obs) = match self.config.rl_augmentation {
-            RlAugmentation::None => (obs, to_tensor(&centered(&batch.next_obs)), vec![], vec![]),
+            RlAugmentation::None => (
+                obs,
+                to_tensor(&centered(&batch.next_obs, b, stored, size)),
+                vec![],
+                vec![],
+            ),
             augmented => {
                 let mut view = |bytes: &[u8]| match augmented {
-                    RlAugmentation::Shift => {
-                        to_tensor(&random_shift(&centered(bytes), b, h, w, 4, &mut self.rng))
-                    }
+                    RlAugmentation::Shift => to_tensor(&random_shift(
+                        &centered(bytes, b, stored, size),
+                        b,
+                        h,
+                        w,
+                        4,
+                        &mut self.rng,
+                    )),
                     _ => to_tensor(&crop(bytes, b, stored, size, Some(&mut self.rng))),
                 };
                 let mut obs_views: Vec<_> = (0..self.config.q_augmentations)
@@ -186,6 +189,16 @@ impl Agent {
             TensorData::new(state.to_vec(), [1, 1, 1, 1, state.len()]),
             &self.device,
         )
+    }
+}
+
+/// Stacks stored at `stored` at the encoder's `size`: the stored bytes themselves
+/// (borrowed: no copy on Simoun's path), or their center crop.
+fn centered(bytes: &[u8], batch: usize, stored: [usize; 2], size: [usize; 2]) -> Cow<'_, [u8]> {
+    if stored == size {
+        Cow::Borrowed(bytes)
+    } else {
+        Cow::Owned(crop(bytes, batch, stored, size, None))
     }
 }
 

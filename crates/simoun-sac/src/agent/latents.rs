@@ -145,13 +145,13 @@ impl Agent {
             }
             Encoder::Target => &e.target,
         };
-        match with_frames {
-            true => match encoder.forward_with_frame_features(obs.clone()) {
-                Some((out, frames)) => (out, Some(frames)),
-                None => (encoder.forward(obs), None),
-            },
-            false => (encoder.forward(obs), None),
+        // A single path has no per-frame features (the config refuses the curiosities
+        // that read them), so it gives none.
+        if with_frames && let Some((out, frames)) = encoder.forward_with_frame_features(obs.clone())
+        {
+            return (out, Some(frames));
         }
+        (encoder.forward(obs), None)
     }
 
     /// L_con's queries: the online encoder's appearance feature of the query view.
