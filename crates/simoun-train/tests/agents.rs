@@ -2,9 +2,10 @@
 //! trains: a short pixel run on the real renderer per preset, whose logs show the losses
 //! that agent has and only those, and whose config is the preset's.
 
+mod common;
+
 use simoun_train::TrainConfig;
 use simoun_train::presets::agent_names;
-use std::process::Command;
 
 /// (agent, the train.csv loss columns it fills: transition, contrastive, reward).
 const LOSSES: [(&str, [bool; 3]); 7] = [
@@ -45,15 +46,11 @@ fn every_agent_preset_trains_a_few_updates() {
             "checkpoint_every=400".into(),
             "eval_video=false".into(),
         ];
-        let mut command = Command::new(env!("CARGO_BIN_EXE_simoun"));
-        command
-            .args(["train", "--task", "cartpole-swingup", "--agent", agent])
-            .arg("--run-dir")
-            .arg(&dir);
-        for s in &sets {
-            command.args(["--set", s]);
-        }
-        let out = command.output().unwrap();
+        let sets_str: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let out = common::pixel_run(&dir, &sets_str)
+            .args(["--task", "cartpole-swingup", "--agent", agent])
+            .output()
+            .unwrap();
         assert!(
             out.status.success(),
             "{agent}: {}",

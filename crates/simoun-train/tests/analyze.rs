@@ -21,9 +21,7 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
     let root = std::env::temp_dir().join(format!("simoun-analyze-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let pixels = root.join("pixels");
-    let mut train = Command::new(env!("CARGO_BIN_EXE_simoun"));
-    train.args(["train", "--run-dir"]).arg(&pixels);
-    for s in [
+    let sets = [
         "frame_size=24",
         "render_size=32",
         "render_quality=fast",
@@ -38,10 +36,14 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
         "eval_episodes=1",
         "checkpoint_every=800",
         "eval_video=false",
-    ] {
-        train.args(["--set", s]);
-    }
-    assert!(train.output().unwrap().status.success());
+    ];
+    assert!(
+        common::pixel_run(&pixels, &sets)
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
     let out = analyze(&pixels, &["--states", "60"]);
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
