@@ -114,4 +114,12 @@ pub enum EnvError {
         /// The one value.
         value: u8,
     },
+    /// A video file is missing, unreadable or not H.264 in MP4.
+    #[error("video {}: {reason}", path.display())]
+    Video {
+        /// The file (or directory).
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
 }

@@ -17,5 +17,8 @@ pub mod dmc;
 #[cfg(feature = "gym")]
 pub mod gym;
 
+#[cfg(feature = "video")]
+pub mod video;
+
 pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step};
 pub use error::EnvError;

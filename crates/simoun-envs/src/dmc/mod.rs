@@ -4,6 +4,7 @@
 //! randomisation, rewards with `tolerance` shapes, episode length, and dm_control's legacy
 //! step order. Models are dm_control's own suite XMLs, loaded from the project venv.
 
+mod appearance;
 mod assets;
 mod ball_in_cup;
 mod cartpole;
@@ -16,6 +17,9 @@ mod task;
 mod tolerance;
 mod walker;
 
+pub use appearance::{
+    Appearance, COLOR_SET_SIZE, EASY_COLOR_RANGE, GREEN_SCREEN, Rgb, SceneColors, color_index,
+};
 pub use assets::{SUITE_DIR_VAR, suite_dir};
 pub use ball_in_cup::BallInCupCatch;
 pub use cartpole::CartpoleSwingup;
@@ -96,6 +100,8 @@ pub struct DmcConfig {
     pub quality: RenderQuality,
     /// dm_control's suite directory; `None` finds it (see [`suite_dir`]).
     pub suite_dir: Option<PathBuf>,
+    /// The scene's colours (DMControl-GB's colour modes and green screen); pixels only.
+    pub colors: SceneColors,
 }
 
 impl DmcConfig {
@@ -109,6 +115,7 @@ impl DmcConfig {
             camera: 0,
             quality: RenderQuality::Dmc,
             suite_dir: None,
+            colors: SceneColors::Dmc,
         }
     }
 
@@ -126,6 +133,10 @@ pub struct DmcEnv {
     task: Box<dyn Task>,
     physics: Physics,
     camera: Option<Camera>,
+    colors: SceneColors,
+    recolorer: Option<appearance::Recolorer>,
+    color_set: Vec<Appearance>,
+    resets: u64,
     rng: StdRng,
     spec: EnvSpec,
     n_sub_steps: usize,
@@ -173,6 +184,22 @@ impl DmcEnv {
                 (None, ObservationKind::State { dim })
             }
         };
+        let recolorer = match (config.colors, config.observation) {
+            (SceneColors::Dmc, _) => None,
+            (_, DmcObservation::State) => {
+                return Err(EnvError::InvalidOption {
+                    option: "colors",
+                    reason: "colour and video modes change what is rendered: they need pixel observations".into(),
+                });
+            }
+            (_, DmcObservation::Pixels) => {
+                Some(appearance::Recolorer::new(&dir.join(info.xml), &physics)?)
+            }
+        };
+        let color_set = match config.colors {
+            SceneColors::Random { hard, .. } => Appearance::color_set(hard),
+            _ => Vec::new(),
+        };
         let spec = EnvSpec {
             name: info.name.into(),
             action: ActionSpec {
@@ -183,17 +210,37 @@ impl DmcEnv {
             observation,
             max_episode_steps: step_limit.ceil() as usize,
         };
-        Ok(Self {
+        let mut env = Self {
             task,
             physics,
             camera,
+            colors: config.colors,
+            recolorer,
+            color_set,
+            resets: 0,
             rng: StdRng::seed_from_u64(0),
             spec,
             n_sub_steps,
             step_limit,
             step_count: 0,
             running: false,
-        })
+        };
+        if let SceneColors::GreenScreen { floor } = env.colors {
+            env.set_appearance(&Appearance::green_screen(floor))?;
+        }
+        Ok(env)
+    }
+
+    /// Sets the scene's colours from now on (a pixel env made with colours other than
+    /// [`SceneColors::Dmc`]; the colour modes set them again at each reset).
+    pub fn set_appearance(&mut self, appearance: &Appearance) -> Result<(), EnvError> {
+        match (&mut self.recolorer, &mut self.camera) {
+            (Some(r), Some(camera)) => r.apply(appearance, &mut self.physics, camera),
+            _ => Err(EnvError::InvalidOption {
+                option: "colors",
+                reason: "set_appearance needs a pixel env made with colours other than dmc".into(),
+            }),
+        }
     }
 
     /// The task's static facts.
@@ -253,6 +300,12 @@ impl Env for DmcEnv {
         if let Some(seed) = seed {
             self.rng = StdRng::seed_from_u64(seed);
         }
+        if let SceneColors::Random { seed: stream, .. } = self.colors {
+            let episode_key = seed.unwrap_or(self.resets | (1 << 63));
+            let appearance = self.color_set[color_index(stream, episode_key)];
+            self.set_appearance(&appearance)?;
+        }
+        self.resets += 1;
         self.physics.reset();
         self.task
             .initialize_episode(&mut self.physics, &mut self.rng)?;

@@ -87,6 +87,16 @@ impl Camera {
             .to_vec())
     }
 
+    /// Uploads the textures of `model` (same layout as the task's, other colours) so that
+    /// later frames show them.
+    pub fn upload_textures(&self, model: &MjModel) -> Result<(), EnvError> {
+        self.renderer
+            .update_textures_from(model)
+            .map_err(|e| EnvError::Rendering {
+                reason: format!("uploading textures: {e:?}"),
+            })
+    }
+
     /// Renders and center-crops to one channel-first frame.
     pub fn render(&mut self, physics: &mut Physics) -> Result<Pixels, EnvError> {
         let full = self.render_full(physics)?;
