@@ -52,8 +52,21 @@ pub struct Curve {
 pub struct EvalRow {
     /// The `env_step` cell.
     pub step: u64,
+    /// The DMControl-GB setting of the row (`mode`; `train` in logs without the column).
+    pub mode: String,
     /// The other cells.
     pub values: std::collections::BTreeMap<String, f64>,
+}
+
+/// The modes of `rows` in the order they first appear (the training setting first).
+pub fn modes(rows: &[EvalRow]) -> Vec<String> {
+    let mut modes: Vec<String> = Vec::new();
+    for r in rows {
+        if !modes.contains(&r.mode) {
+            modes.push(r.mode.clone());
+        }
+    }
+    modes
 }
 
 /// Reads an `eval.csv` (`env_step` first, then named numeric columns), naming the file
@@ -83,20 +96,29 @@ pub fn read_eval_rows(path: &Path) -> Result<Vec<EvalRow>> {
         let cells: Vec<&str> = line.split(',').collect();
         let step = cells[0].parse().with_context(|| bad("env_step"))?;
         let mut values = std::collections::BTreeMap::new();
+        let mut mode = String::from("train");
         for (name, cell) in header.iter().zip(&cells).skip(1) {
-            if !cell.is_empty() {
+            if *name == "mode" {
+                if !cell.is_empty() {
+                    mode = cell.to_string();
+                }
+            } else if !cell.is_empty() {
                 values.insert(name.to_string(), cell.parse().with_context(|| bad(name))?);
             }
         }
-        rows.push(EvalRow { step, values });
+        rows.push(EvalRow { step, mode, values });
     }
     Ok(rows)
 }
 
-/// Reads `env_step,mean_return,std_return,...` rows, naming the file and line of a bad one.
+/// Reads `env_step,mean_return,std_return,...` rows of the first evaluation mode (the
+/// training setting), naming the file and line of a bad one.
 fn read_eval(path: &Path) -> Result<Vec<EvalPoint>> {
-    let points = read_eval_rows(path)?
+    let rows = read_eval_rows(path)?;
+    let first = modes(&rows).into_iter().next();
+    let points = rows
         .into_iter()
+        .filter(|r| Some(&r.mode) == first.as_ref())
         .map(|row| {
             let get = |name: &str| {
                 row.values.get(name).copied().with_context(|| {

@@ -6,7 +6,7 @@
 
 use crate::experiment::Experiment;
 use crate::fonts;
-use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, read_eval_rows};
+use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, modes, read_eval_rows};
 use anyhow::{Context, Result, bail};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -100,11 +100,12 @@ impl RunRecord {
     /// The evaluation that stands for env step `point`: the first at or after it within
     /// one evaluation interval (a run resumed from a SIGTERM checkpoint, which cuts an
     /// episode, evaluates at shifted steps: 20936 for 20000), with its step and the value
-    /// of `column`.
-    fn at(&self, point: u64, column: &str) -> Option<(u64, f64)> {
+    /// of `column`, in evaluation mode `mode`.
+    fn at(&self, point: u64, column: &str, mode: &str) -> Option<(u64, f64)> {
         let window = self.eval_every.unwrap_or(1).max(1);
         self.evals
             .iter()
+            .filter(|e| e.mode == mode)
             .find(|e| e.step >= point && e.step < point + window)
             .and_then(|e| e.values.get(column).map(|v| (e.step, *v)))
     }
@@ -183,8 +184,11 @@ fn format_value(mean: f64, std: Option<f64>) -> String {
 
 /// One cell of our results: every seed's value at `point`, or why some are missing; the
 /// steps actually evaluated are named where they are not `point`.
-fn our_cell(runs: &[&RunRecord], point: u64, column: &str) -> String {
-    let found: Vec<(u64, f64)> = runs.iter().filter_map(|r| r.at(point, column)).collect();
+fn our_cell(runs: &[&RunRecord], point: u64, column: &str, mode: &str) -> String {
+    let found: Vec<(u64, f64)> = runs
+        .iter()
+        .filter_map(|r| r.at(point, column, mode))
+        .collect();
     let seeds = runs.len();
     if found.is_empty() {
         let reached = runs.iter().filter_map(|r| r.reached).max();
@@ -225,12 +229,12 @@ fn method(experiment: &Experiment, variant: &str) -> String {
         .unwrap_or_else(|| "simoun".into())
 }
 
-/// The curve of `variant` on `task`: at each evaluated step, the mean and std over the
-/// seeds that have it.
-fn curve(runs: &[&RunRecord], variant: &str) -> Curve {
+/// The curve of `variant` on `task` in evaluation mode `mode`: at each evaluated step, the
+/// mean and std over the seeds that have it.
+fn curve(runs: &[&RunRecord], variant: &str, mode: &str) -> Curve {
     let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
     for run in runs {
-        for e in &run.evals {
+        for e in run.evals.iter().filter(|e| e.mode == mode) {
             if let Some(v) = e.values.get("mean_return") {
                 by_step.entry(e.step).or_default().push(*v);
             }
@@ -331,6 +335,18 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
         .iter()
         .map(|v| v.name.as_str())
         .collect();
+    // Evaluation modes (DMControl-GB settings) of the runs, the training setting first;
+    // with more than one, each task has a row per mode.
+    let mut eval_modes: Vec<String> = Vec::new();
+    for m in runs.iter().flat_map(|r| modes(&r.evals)) {
+        if !eval_modes.contains(&m) {
+            eval_modes.push(m);
+        }
+    }
+    if eval_modes.is_empty() {
+        eval_modes.push("train".into());
+    }
+    let multi_mode = eval_modes.len() > 1;
 
     let mut md = String::new();
     writeln!(md, "# Report: {}\n", experiment.name)?;
@@ -368,34 +384,42 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
             }
         }
         writeln!(md, "{header}\n{rule}")?;
-        let rows: Vec<(String, String, String)> = if measure_rows {
+        // (label, task, column, mode, the paper's row key)
+        let rows: Vec<(String, String, String, String, String)> = if measure_rows {
             let task = &experiment.tasks[0];
             MEASURES
                 .iter()
-                .map(|(col, label)| (label.to_string(), task.clone(), col.to_string()))
+                .map(|(col, label)| {
+                    let (c, m) = (col.to_string(), eval_modes[0].clone());
+                    (label.to_string(), task.clone(), c.clone(), m, c)
+                })
                 .collect()
         } else {
             experiment
                 .tasks
                 .iter()
-                .map(|t| (t.clone(), t.clone(), "mean_return".to_string()))
+                .flat_map(|t| {
+                    eval_modes.iter().map(move |m| {
+                        let (label, key) = if multi_mode {
+                            (format!("{t} ({m})"), format!("{t} {m}"))
+                        } else {
+                            (t.clone(), t.clone())
+                        };
+                        (label, t.clone(), "mean_return".to_string(), m.clone(), key)
+                    })
+                })
                 .collect()
         };
-        for (label, task, column) in rows {
+        for (label, task, column, mode, key_row) in rows {
             let mut line = format!("| {label} |");
             for v in &variants {
                 line.push_str(&format!(
                     " {} |",
-                    our_cell(&select(v, &task), point, &column)
+                    our_cell(&select(v, &task), point, &column, &mode)
                 ));
                 if let Some(p) = &paper {
-                    let key_row = if measure_rows {
-                        column.clone()
-                    } else {
-                        task.clone()
-                    };
                     let cell = p
-                        .get(&(point, key_row, method(&experiment, v)))
+                        .get(&(point, key_row.clone(), method(&experiment, v)))
                         .map(|(m, s)| format_value(*m, *s))
                         .unwrap_or_else(|| "–".into());
                     line.push_str(&format!(" {cell} |"));
@@ -414,23 +438,30 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
     }
     writeln!(md, "## Learning curves\n")?;
     for task in &experiment.tasks {
-        let curves: Vec<Curve> = variants
-            .iter()
-            .map(|v| curve(&select(v, task), v))
-            .filter(|c| !c.points.is_empty())
-            .collect();
-        if curves.is_empty() {
-            writeln!(md, "{task}: no evaluation yet.\n")?;
-            continue;
+        for mode in &eval_modes {
+            let (name, title) = if multi_mode {
+                (format!("{task}-{mode}"), format!("{task}, {mode}"))
+            } else {
+                (task.clone(), task.clone())
+            };
+            let curves: Vec<Curve> = variants
+                .iter()
+                .map(|v| curve(&select(v, task), v, mode))
+                .filter(|c| !c.points.is_empty())
+                .collect();
+            if curves.is_empty() {
+                writeln!(md, "{title}: no evaluation yet.\n")?;
+                continue;
+            }
+            let png = format!("{name}.png");
+            draw_png(
+                &curves,
+                &format!("{}: {title} (mean ± std over seeds)", experiment.name),
+                experiment.env_steps,
+                &out.join(&png),
+            )?;
+            writeln!(md, "![{title}]({png})\n")?;
         }
-        let png = format!("{task}.png");
-        draw_png(
-            &curves,
-            &format!("{}: {task} (mean ± std over seeds)", experiment.name),
-            experiment.env_steps,
-            &out.join(&png),
-        )?;
-        writeln!(md, "![{task}]({png})\n")?;
     }
     writeln!(md, "## Runs\n")?;
     writeln!(

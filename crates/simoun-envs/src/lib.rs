@@ -20,5 +20,10 @@ pub mod gym;
 #[cfg(feature = "video")]
 pub mod video;
 
+#[cfg(all(feature = "dmc", feature = "video"))]
+mod distraction;
+#[cfg(all(feature = "dmc", feature = "video"))]
+pub use distraction::DistractionMode;
+
 pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step};
 pub use error::EnvError;

@@ -3,7 +3,7 @@
 
 #![cfg(feature = "video")]
 
-use simoun_envs::video::{STANDIN_PHOTOS, Video, write_standin_set};
+use simoun_envs::video::{Video, standin_photos_dir, write_standin_set};
 use std::path::PathBuf;
 
 /// A clip whose frame `t` has four flat quadrants with colours set by `t`.
@@ -84,19 +84,8 @@ fn unreadable_videos_are_errors_naming_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// scikit-image's data directory in the project venv.
 fn skimage_data() -> PathBuf {
-    let lib = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/lib");
-    for entry in std::fs::read_dir(&lib).expect("the project venv (run `cargo xtask setup`)") {
-        let dir = entry.unwrap().path().join("site-packages/skimage/data");
-        if dir.join(STANDIN_PHOTOS[0]).exists() {
-            return dir;
-        }
-    }
-    panic!(
-        "scikit-image is not in the venv under {}: run `cargo xtask setup`",
-        lib.display()
-    );
+    standin_photos_dir().unwrap()
 }
 
 #[test]

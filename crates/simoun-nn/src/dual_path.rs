@@ -139,6 +139,17 @@ impl DualPathEncoder {
         (out, frames.expect("frame features requested"))
     }
 
+    /// The structure masks `(X^m, X^a)` (Eq. 5) the interaction computes for a batch
+    /// `[B, k, 3, H, W]`, each `[B, c, h, w]` on the trunk's map grid: Fig. 7 of the
+    /// paper. `None` when the encoder has no structural interactive module.
+    pub fn structure_masks(&self, obs: Tensor<5>) -> Option<(Tensor<4>, Tensor<4>)> {
+        let k = self.frames;
+        let motion_map = self.motion_trunk.forward(self.residuals(obs.clone()));
+        let read = self.interaction.frames_read(k);
+        let maps = self.appearance_maps(obs.narrow(1, k - read, read));
+        self.interaction.structure_masks_of(motion_map, &maps)
+    }
+
     fn encode(&self, obs: Tensor<5>, with_frames: bool) -> (EncoderOutput, Option<Vec<Tensor<2>>>) {
         let k = self.frames;
         let motion_map = self.motion_trunk.forward(self.residuals(obs.clone()));

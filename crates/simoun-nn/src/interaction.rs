@@ -332,6 +332,28 @@ impl Interaction {
         (motion, current)
     }
 
+    /// The paper's two structure masks `(X^m, X^a)` of Eq. 5, each `[B, c, h, w]` (before
+    /// the `beta` of Eq. 6), for Fig. 7's pictures; `None` for the other modules, which
+    /// have no such masks.
+    pub fn structure_masks_of(
+        &self,
+        motion: Tensor<4>,
+        appearance: &[Tensor<4>],
+    ) -> Option<(Tensor<4>, Tensor<4>)> {
+        let s = self.structural.as_ref()?;
+        let current = appearance.last().expect("at least one frame").clone();
+        let c = current.dims()[1];
+        let values = Tensor::cat(
+            vec![
+                s.motion_value.forward(motion),
+                s.appearance_value.forward(current),
+            ],
+            1,
+        );
+        let masks = self.structure_masks(s, appearance, values);
+        Some((masks.clone().narrow(1, 0, c), masks.narrow(1, c, c)))
+    }
+
     /// The updated newest appearance map alone, as [`Self::forward`] returns it, from the
     /// same appearance maps; `motion` is read only where
     /// [`Self::appearance_reads_motion`] (callers that need only the appearance feature,

@@ -2,12 +2,13 @@
 //! TOML, overridable with `--set key=value`, written beside the run.
 
 use serde::{Deserialize, Serialize};
+use simoun_envs::DistractionMode;
 use simoun_envs::dmc::{RenderQuality, task_info};
 use simoun_envs::gym::DrivingConfig;
 use simoun_envs::gym::driving::DRIVING;
 use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What the agent observes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,6 +30,26 @@ pub enum NonFinitePolicy {
     Stop,
     /// Drop that update and go on (counted in `train.csv`'s `skipped_updates`).
     SkipUpdate,
+}
+
+/// DMControl-GB's setting of the training env, and where the video modes' clips are.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DistractionConfig {
+    /// `train` (dm_control's scene), `color-easy`, `color-hard`, `video-easy` or
+    /// `video-hard`: the setting the agent trains in (Table A3 trains in `video-hard`).
+    pub mode: DistractionMode,
+    /// The folder holding `video_easy/` and `video_hard/` (DMControl-GB's `data` folder);
+    /// unset: the stand-in set in `.deps/dmcgb-standin`, written on first use.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub videos: Option<PathBuf>,
+}
+
+impl DistractionConfig {
+    /// True for dm_control's scene and no clip folder (what older configs meant).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 /// A training run's configuration.
@@ -56,6 +77,14 @@ pub struct TrainConfig {
     /// The weather's effects and seed (used when `variable_weather = true`).
     #[serde(default)]
     pub weather: WeatherConfig,
+    /// DMControl-GB's colour and video settings of the training env (DMControl pixels).
+    #[serde(default, skip_serializing_if = "DistractionConfig::is_default")]
+    pub distraction: DistractionConfig,
+    /// The settings each evaluation runs its episodes in, one `eval.csv` row per mode and
+    /// evaluation (Fig. 8: `["train", "color-easy", "color-hard", "video-easy",
+    /// "video-hard"]`); empty: the training setting only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub eval_modes: Vec<DistractionMode>,
     /// Inner steps per agent step.
     pub action_repeat: usize,
     /// Environment steps (action repeat counted) to train for.
@@ -127,6 +156,16 @@ pub enum ConfigError {
 }
 
 impl TrainConfig {
+    /// The settings evaluations run in, in `eval.csv`'s order: `eval_modes`, or the
+    /// training setting alone.
+    pub fn evaluation_modes(&self) -> Vec<DistractionMode> {
+        if self.eval_modes.is_empty() {
+            vec![self.distraction.mode]
+        } else {
+            self.eval_modes.clone()
+        }
+    }
+
     /// The paper's DMControl setup for `task` (Table A2), pixels, 84x84 from 100x100.
     pub fn dmc(task: &str) -> Result<Self, ConfigError> {
         let info = task_info(task).map_err(|e| ConfigError::Invalid {
@@ -143,6 +182,8 @@ impl TrainConfig {
             driving: DrivingConfig::default(),
             variable_weather: false,
             weather: WeatherConfig::default(),
+            distraction: DistractionConfig::default(),
+            eval_modes: Vec::new(),
             action_repeat: info.default_action_repeat,
             total_env_steps: 500_000,
             init_env_steps: 1000,
@@ -184,6 +225,8 @@ impl TrainConfig {
             driving,
             variable_weather: false,
             weather: WeatherConfig::default(),
+            distraction: DistractionConfig::default(),
+            eval_modes: Vec::new(),
             action_repeat: 4,
             total_env_steps: 100_000,
             init_env_steps: 100,
@@ -291,6 +334,10 @@ impl TrainConfig {
                 if !table.contains_key(*part) && i + 1 == path.len() && known_slot.is_some() {
                     table.insert((*part).to_string(), parsed.clone());
                 }
+                // So are optional tables (`[distraction]`), made empty to be filled.
+                if !table.contains_key(*part) && known_slot.is_some_and(toml::Value::is_table) {
+                    table.insert((*part).to_string(), toml::Value::Table(toml::Table::new()));
+                }
                 if !table.contains_key(*part) {
                     let known: Vec<&str> = table.keys().map(String::as_str).collect();
                     return Err(err(format!(
@@ -394,6 +441,27 @@ impl TrainConfig {
                 "variable_weather",
                 "weather is drawn on pixels; state runs have none",
             );
+        }
+        let distracted = self.distraction.mode != DistractionMode::Train
+            || self.eval_modes.iter().any(|m| *m != DistractionMode::Train);
+        if distracted && (self.is_driving() || self.observation == ObservationMode::State) {
+            return bad(
+                if self.distraction.mode != DistractionMode::Train {
+                    "distraction.mode"
+                } else {
+                    "eval_modes"
+                },
+                "DMControl-GB's colour and video modes change rendered DMControl scenes: \
+                 they need a DMControl task with pixel observations",
+            );
+        }
+        if let Some(m) = self
+            .eval_modes
+            .iter()
+            .enumerate()
+            .find_map(|(i, m)| self.eval_modes[..i].contains(m).then_some(m))
+        {
+            return bad("eval_modes", &format!("`{m}` is listed twice"));
         }
         if self.observation == ObservationMode::Pixels {
             let crops = self.agent.rl_augmentation == simoun_sac::RlAugmentation::Crop
@@ -508,6 +576,11 @@ fn key_template() -> toml::Value {
         e.architecture = simoun_nn::EncoderArchitecture::Stacked;
         e.channels = Some(32);
     }
+    config.distraction = DistractionConfig {
+        mode: DistractionMode::VideoHard,
+        videos: Some(PathBuf::from("videos")),
+    };
+    config.eval_modes = vec![DistractionMode::Train];
     config.agent.rl_augmentation = simoun_sac::RlAugmentation::Shift;
     config.agent.target_augmentations = 2;
     config.agent.q_augmentations = 2;

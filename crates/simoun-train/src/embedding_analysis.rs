@@ -28,6 +28,89 @@ pub struct EmbeddingRow {
     pub pearson: f64,
 }
 
+/// What the analyses of a run read: its last checkpoint's config and env step, distinct
+/// stacks sampled from its replay, and the agent at initialisation and as trained.
+pub(crate) struct CheckpointSample {
+    /// The run's config.
+    pub config: crate::config::TrainConfig,
+    /// The checkpoint's env step.
+    pub env_step: u64,
+    /// `states` distinct frame stacks of `[frames, 3, h, w]` bytes, one after another.
+    pub stacks: Vec<u8>,
+    /// Frames per stack.
+    pub frames: usize,
+    /// The agent as made at the run's start (same seed, same initialisation).
+    pub initial: Agent,
+    /// The agent with the checkpoint's weights.
+    pub trained: Agent,
+}
+
+impl CheckpointSample {
+    /// Reads `run_dir`'s last checkpoint (a dual-path pixel run) and draws `states`
+    /// distinct stacks from its replay with `seed`.
+    pub(crate) fn load(run_dir: &Path, states: usize, seed: u64) -> Result<Self> {
+        let dir = checkpoint::locate(run_dir)
+            .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
+        let state = checkpoint::load_state(&dir)?;
+        let config = state.config.clone();
+        let frames = match &config.agent.encoder {
+            Some(e) if e.architecture == simoun_nn::EncoderArchitecture::DualPath => e.frames,
+            _ => bail!(
+                "{}: the analyses read the motion and appearance paths, so they need a pixel \
+                 run with the dual-path encoder",
+                run_dir.display()
+            ),
+        };
+        let replay = ReplayBuffer::<u8>::load(&dir.join("replay.bin"), None)?;
+        if replay.len() < states {
+            bail!(
+                "the replay holds {} transitions, fewer than the {states} states asked for",
+                replay.len()
+            );
+        }
+        // Distinct states: the replay samples with replacement, and a repeated sample is a
+        // tie that KSG reads as shared information.
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let batch = replay.sample(states * 4, &mut rng)?;
+        let per_stack = batch.obs.len() / batch.size;
+        let mut seen = std::collections::HashSet::new();
+        let stacks: Vec<u8> = batch
+            .obs
+            .chunks(per_stack)
+            .filter(|stack| seen.insert(*stack))
+            .take(states)
+            .flatten()
+            .copied()
+            .collect();
+        if stacks.len() / per_stack < states {
+            bail!(
+                "the replay gave {} distinct states, fewer than the {states} asked for",
+                stacks.len() / per_stack
+            );
+        }
+        // Both agents from one env: the second is made as the first (same seed, same
+        // init), then takes the checkpoint's weights.
+        let (env, initial, device) = Trainer::env_and_agent(&config)?;
+        let (state_dim, action_dim) = crate::trainer::dims(env.as_ref());
+        let mut trained = Agent::new(
+            config.agent.clone(),
+            state_dim,
+            action_dim,
+            &device,
+            config.seed,
+        )?;
+        trained.restore(&state.agent)?;
+        Ok(Self {
+            config,
+            env_step: state.env_step,
+            stacks,
+            frames,
+            initial,
+            trained,
+        })
+    }
+}
+
 /// The analysis of `run_dir`'s last checkpoint over `states` distinct replay states drawn
 /// with `seed`, KSG with `k` neighbours. Returns the checkpoint's env step and the rows
 /// (initialisation first).
@@ -37,68 +120,19 @@ pub fn analyze_run(
     k: usize,
     seed: u64,
 ) -> Result<(u64, Vec<EmbeddingRow>)> {
-    let dir = checkpoint::locate(run_dir)
-        .with_context(|| format!("{} holds no checkpoint", run_dir.display()))?;
-    let state = checkpoint::load_state(&dir)?;
-    let config = &state.config;
-    let frames = match &config.agent.encoder {
-        Some(e) if e.architecture == simoun_nn::EncoderArchitecture::DualPath => e.frames,
-        _ => bail!(
-            "{}: the embedding analysis reads the motion and appearance paths, so it needs a \
-             pixel run with the dual-path encoder",
-            run_dir.display()
-        ),
-    };
+    let sample = CheckpointSample::load(run_dir, states, seed)?;
+    let frames = sample.frames;
     if frames < 3 {
         bail!("the appearance change of Table A7 spans three frames; this run has k = {frames}");
     }
-    let replay = ReplayBuffer::<u8>::load(&dir.join("replay.bin"), None)?;
-    if replay.len() < states {
-        bail!(
-            "the replay holds {} transitions, fewer than the {states} states asked for",
-            replay.len()
-        );
-    }
-    // Distinct states: the replay samples with replacement, and a repeated sample is a
-    // tie that KSG reads as shared information.
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let batch = replay.sample(states * 4, &mut rng)?;
-    let per_stack = batch.obs.len() / batch.size;
-    let mut seen = std::collections::HashSet::new();
-    let distinct: Vec<u8> = batch
-        .obs
-        .chunks(per_stack)
-        .filter(|stack| seen.insert(*stack))
-        .take(states)
-        .flatten()
-        .copied()
-        .collect();
-    if distinct.len() / per_stack < states {
-        bail!(
-            "the replay gave {} distinct states, fewer than the {states} asked for",
-            distinct.len() / per_stack
-        );
-    }
-    // Both agents from one env: the second is made as the first (same seed, same init),
-    // then takes the checkpoint's weights.
-    let (env, initial, device) = Trainer::env_and_agent(config)?;
-    let (state_dim, action_dim) = crate::trainer::dims(env.as_ref());
-    let mut trained = Agent::new(
-        config.agent.clone(),
-        state_dim,
-        action_dim,
-        &device,
-        config.seed,
-    )?;
-    trained.restore(&state.agent)?;
-    let [h, w] = config.frame_dims();
+    let [h, w] = sample.config.frame_dims();
     let rows = [
-        ("initialisation".to_string(), &initial),
-        (format!("env step {}", state.env_step), &trained),
+        ("initialisation".to_string(), &sample.initial),
+        (format!("env step {}", sample.env_step), &sample.trained),
     ]
     .into_iter()
     .map(|(name, agent)| {
-        let (motion, change) = features(agent, &distinct, states, [frames, h, w])?;
+        let (motion, change) = features(agent, &sample.stacks, states, [frames, h, w])?;
         let flat = |v: &[Vec<f64>]| v.iter().flatten().copied().collect::<Vec<f64>>();
         let dims = motion[0].len();
         let unit = |v: &[Vec<f64>], j: usize| v.iter().map(|s| vec![s[j]]).collect::<Samples>();
@@ -115,7 +149,7 @@ pub fn analyze_run(
         })
     })
     .collect::<Result<Vec<_>>>()?;
-    Ok((state.env_step, rows))
+    Ok((sample.env_step, rows))
 }
 
 /// One vector per state.

@@ -14,9 +14,10 @@ pub mod logs;
 pub mod presets;
 pub mod progress;
 pub mod rng;
+pub mod structure_masks;
 pub mod tensorboard;
 pub mod thread_pool;
 pub mod trainer;
 
-pub use config::{ConfigError, NonFinitePolicy, ObservationMode, TrainConfig};
+pub use config::{ConfigError, DistractionConfig, NonFinitePolicy, ObservationMode, TrainConfig};
 pub use trainer::Trainer;

@@ -25,9 +25,13 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
     "train/intrinsic_reward",
 ];
 /// Header of `eval.csv`: the return, then the driving task's Table 2 measures (means over
-/// the episodes; empty for tasks without them), whose names [`EVAL_MEASURES`] lists.
+/// the episodes; empty for tasks without them), whose names [`EVAL_MEASURES`] lists, then
+/// the DMControl-GB setting the episodes ran in (`train` unless `eval_modes` says more;
+/// empty in rows of logs begun before the column).
 pub const EVAL_HEADER: &str =
-    "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct";
+    "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct,mode";
+/// Columns of the logs that hold names, not numbers.
+const TEXT_COLUMNS: [&str; 1] = ["mode"];
 /// The episode measures `eval.csv` logs after its first four columns, in its order.
 pub const EVAL_MEASURES: [&str; 4] = ["distance_m", "crash_intensity", "steer_pct", "brake_pct"];
 
@@ -199,9 +203,14 @@ fn kept_rows(
             ));
         }
         last_step = step;
-        if let Some(bad) = fields[1..]
+        let numeric = header
+            .split(',')
+            .map(|name| !TEXT_COLUMNS.contains(&name))
+            .skip(1);
+        if let Some((bad, _)) = fields[1..]
             .iter()
-            .find(|f| !f.is_empty() && f.parse::<f64>().is_err())
+            .zip(numeric)
+            .find(|(f, numeric)| *numeric && !f.is_empty() && f.parse::<f64>().is_err())
         {
             return Err(damaged(line, format!("`{bad}` is not a number")));
         }
@@ -235,8 +244,46 @@ mod tests {
 
     #[test]
     fn eval_measures_name_the_csv_columns() {
-        let columns: Vec<&str> = EVAL_HEADER.split(',').skip(4).collect();
+        let columns: Vec<&str> = EVAL_HEADER.split(',').skip(4).take(4).collect();
         assert_eq!(columns, EVAL_MEASURES);
+        assert_eq!(EVAL_HEADER.split(',').next_back(), Some("mode"));
+    }
+
+    #[test]
+    fn resumed_eval_logs_keep_mode_names_and_widen_old_files() {
+        let dir = std::env::temp_dir().join(format!("simoun-logs-mode-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("eval.csv");
+        // One evaluation in two modes, then one cut by the checkpoint.
+        std::fs::write(
+            &path,
+            format!(
+                "{EVAL_HEADER}\n0,1.0,0.0,2,,,,,train\n0,0.5,0.0,2,,,,,video-hard\n10,2.0,0.0,2,,,,,train\n"
+            ),
+        )
+        .unwrap();
+        let keep = KeepRows {
+            below_step: 10,
+            count: 2,
+        };
+        CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.ends_with(",video-hard\n"), "{text}");
+        assert_eq!(text.lines().count(), 3);
+        // A file begun before the mode column: rows gain an empty mode.
+        let old = EVAL_HEADER.rsplit_once(',').unwrap().0;
+        std::fs::write(&path, format!("{old}\n0,1.0,0.0,2,,,,\n")).unwrap();
+        let keep = KeepRows {
+            below_step: 10,
+            count: 1,
+        };
+        CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, format!("{EVAL_HEADER}\n0,1.0,0.0,2,,,,,\n"));
+        // A name in a numeric column is still damage.
+        std::fs::write(&path, format!("{EVAL_HEADER}\n0,train,0.0,2,,,,,train\n")).unwrap();
+        assert!(CsvLog::open(&path, EVAL_HEADER, Some(keep)).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

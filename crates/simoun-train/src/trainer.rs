@@ -15,8 +15,9 @@ use burn::tensor::Device;
 use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
 use simoun_envs::gym::DrivingEnv;
-use simoun_envs::wrappers::{ActionRepeat, FrameStack, Weather};
-use simoun_envs::{Env, Observation};
+use simoun_envs::video::{default_standin_dir, ensure_standin_set};
+use simoun_envs::wrappers::{ActionRepeat, FrameStack, VideoBackground, Weather, clip_paths};
+use simoun_envs::{DistractionMode, Env, Observation};
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
@@ -67,8 +68,13 @@ pub fn available_backends() -> Vec<&'static str> {
 }
 
 /// The environment a config describes: the task, action repeat and, for pixels, a stack
-/// of `k` frames.
+/// of `k` frames, in the training setting of `distraction.mode`.
 pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
+    make_env_in(config, config.distraction.mode)
+}
+
+/// The environment of `config` in DMControl-GB's setting `mode` (an evaluation mode).
+pub fn make_env_in(config: &TrainConfig, mode: DistractionMode) -> Result<Box<dyn Env>> {
     let base: Box<dyn Env> = if config.is_driving() {
         Box::new(DrivingEnv::new(config.driving.clone())?)
     } else {
@@ -76,6 +82,7 @@ pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
         dmc.render_size = config.render_size;
         dmc.frame_size = config.frame_size;
         dmc.quality = config.render_quality;
+        dmc.colors = mode.scene_colors(config.seed);
         if config.observation == ObservationMode::State {
             dmc.observation = DmcObservation::State;
         }
@@ -87,10 +94,47 @@ pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
         base
     };
     let env = ActionRepeat::new(base, config.action_repeat)?;
+    // Outside the action repeat: the clip advances one frame per agent step.
+    let env: Box<dyn Env> = match mode.clips() {
+        Some((folder, count)) => {
+            let clips = clip_paths(&videos_root(config)?.join(folder), count)?;
+            Box::new(VideoBackground::new(env, clips, config.seed)?)
+        }
+        None => Box::new(env),
+    };
     Ok(match (&config.observation, &config.agent.encoder) {
         (ObservationMode::Pixels, Some(e)) => Box::new(FrameStack::new(env, e.frames)?),
-        _ => Box::new(env),
+        _ => env,
     })
+}
+
+/// The folder of the video modes' clips: `distraction.videos`, or the stand-in set
+/// (written on first use).
+fn videos_root(config: &TrainConfig) -> Result<PathBuf> {
+    if let Some(dir) = &config.distraction.videos {
+        return Ok(dir.clone());
+    }
+    let dir = default_standin_dir().context(
+        "distraction.videos is unset and this build has no workspace for the stand-in set: \
+         set it to DMControl-GB's data folder",
+    )?;
+    if ensure_standin_set(&dir)? {
+        eprintln!(
+            "wrote the stand-in background clips to {} (made from scikit-image's photographs, \
+             not DMControl-GB's videos: set distraction.videos to use those)",
+            dir.display()
+        );
+    }
+    Ok(dir)
+}
+
+/// The evaluation envs of `config`, one per evaluation mode.
+fn eval_envs(config: &TrainConfig) -> Result<Vec<(DistractionMode, Box<dyn Env>)>> {
+    config
+        .evaluation_modes()
+        .into_iter()
+        .map(|mode| Ok((mode, make_env_in(config, mode)?)))
+        .collect()
 }
 
 /// Device tensors of a sampled pixel batch of frames stored at `height x width` (larger
@@ -120,7 +164,8 @@ pub struct Trainer {
     config: TrainConfig,
     run_dir: PathBuf,
     env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
+    /// One env per evaluation mode, in `eval.csv`'s order.
+    eval_envs: Vec<(DistractionMode, Box<dyn Env>)>,
     agent: Agent,
     replay: Replay,
     rng: TrainRng,
@@ -198,7 +243,7 @@ impl Trainer {
         let (env, agent, _) = Self::env_and_agent(&config)?;
         let replay = Self::make_replay(&config, env.as_ref())?;
         Ok(Self {
-            eval_env: make_env(&config)?,
+            eval_envs: eval_envs(&config)?,
             env,
             agent,
             replay,
@@ -283,7 +328,7 @@ impl Trainer {
         crate::code_version::record(run_dir, state.env_step)
             .with_context(|| format!("writing {}", run_dir.join("versions.csv").display()))?;
         Ok(Self {
-            eval_env: make_env(&config)?,
+            eval_envs: eval_envs(&config)?,
             env,
             agent,
             replay,
@@ -307,7 +352,8 @@ impl Trainer {
                 EVAL_HEADER,
                 Some(KeepRows {
                     below_step: state.next_eval,
-                    count: state.next_eval / config.eval_every,
+                    count: state.next_eval / config.eval_every
+                        * config.evaluation_modes().len() as u64,
                 }),
             )?,
             // TensorBoard drops the killed process's events from the same step on.
@@ -658,39 +704,53 @@ impl Trainer {
     }
 
     fn evaluate_and_log(&mut self) -> Result<()> {
-        let video = self.config.eval_video.then(|| {
-            self.run_dir
-                .join("videos")
-                .join(format!("eval-{:07}.gif", self.env_step))
-        });
-        let seeds = (0..self.config.eval_episodes)
-            .map(|i| evaluation_seed(self.config.seed, self.env_step, i));
-        let outcome = run_episodes(self.eval_env.as_mut(), &self.agent, seeds, video.as_deref())?;
-        let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
-        let mut row = vec![
-            self.env_step.to_string(),
-            format!("{mean:.4}"),
-            format!("{std:.4}"),
-            n.to_string(),
-        ];
-        row.extend(EVAL_MEASURES.iter().map(|name| {
-            outcome
-                .mean_measure(name)
-                .map(|v| format!("{v:.4}"))
-                .unwrap_or_default()
-        }));
-        self.eval_log.row(&row)?;
-        self.events.scalars(
-            self.env_step,
-            &[
-                ("eval/mean_return", mean as f32),
-                ("eval/std_return", std as f32),
-            ],
-        )?;
-        self.say(&format!(
-            "  eval at env step {}: {mean:.1} +- {std:.1} over {n} episodes",
-            self.env_step
-        ));
+        for m in 0..self.eval_envs.len() {
+            let mode = self.eval_envs[m].0;
+            // The first mode's first episode is the one recorded.
+            let video = (self.config.eval_video && m == 0).then(|| {
+                self.run_dir
+                    .join("videos")
+                    .join(format!("eval-{:07}.gif", self.env_step))
+            });
+            let seeds = (0..self.config.eval_episodes)
+                .map(|i| evaluation_seed(self.config.seed, self.env_step, i));
+            let env = self.eval_envs[m].1.as_mut();
+            let outcome = run_episodes(env, &self.agent, seeds, video.as_deref())?;
+            let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
+            let mut row = vec![
+                self.env_step.to_string(),
+                format!("{mean:.4}"),
+                format!("{std:.4}"),
+                n.to_string(),
+            ];
+            row.extend(EVAL_MEASURES.iter().map(|name| {
+                outcome
+                    .mean_measure(name)
+                    .map(|v| format!("{v:.4}"))
+                    .unwrap_or_default()
+            }));
+            row.push(mode.name().to_string());
+            self.eval_log.row(&row)?;
+            let tag = |what: &str| match m {
+                0 => format!("eval/{what}"),
+                _ => format!("eval/{mode}/{what}"),
+            };
+            self.events.scalars(
+                self.env_step,
+                &[
+                    (tag("mean_return").as_str(), mean as f32),
+                    (tag("std_return").as_str(), std as f32),
+                ],
+            )?;
+            let label = match self.eval_envs.len() {
+                1 => String::new(),
+                _ => format!(" ({mode})"),
+            };
+            self.say(&format!(
+                "  eval at env step {}{label}: {mean:.1} +- {std:.1} over {n} episodes",
+                self.env_step
+            ));
+        }
         Ok(())
     }
 }

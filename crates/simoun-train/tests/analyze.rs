@@ -73,6 +73,44 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
         out.stdout,
         "the same seed gives the same table"
     );
+    // Fig. 7: the structure masks beside their frames, trained and at initialisation.
+    let masks = root.join("masks");
+    let out = analyze(
+        &pixels,
+        &[
+            "--states",
+            "60",
+            "--masks",
+            masks.to_str().unwrap(),
+            "--mask-states",
+            "2",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for i in 1..=2 {
+        let file = std::fs::File::open(masks.join(format!("masks-0{i}.png"))).unwrap();
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        // Seven 24-pixel panels with 2-pixel gaps; two rows.
+        assert_eq!((info.width, info.height), (7 * 24 + 12, 2 * 24 + 2));
+        // The |X^m| heat panel (the fourth) spans its range: black and bright pixels.
+        let panel: Vec<u8> = (0..24)
+            .flat_map(|y| {
+                let row = y * info.width as usize * 3;
+                buf[row + 3 * 26 * 3..row + (3 * 26 + 24) * 3].to_vec()
+            })
+            .collect();
+        assert!(panel.chunks(3).any(|p| p == [0, 0, 0]));
+        assert!(panel.chunks(3).any(|p| p[0] == 255));
+    }
+
     let too_many = analyze(&pixels, &["--states", "5000"]);
     assert!(String::from_utf8_lossy(&too_many.stderr).contains("fewer than the 5000"));
 
@@ -94,7 +132,7 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
     let refused = analyze(&state, &[]);
     assert!(
         String::from_utf8_lossy(&refused.stderr)
-            .contains("needs a pixel run with the dual-path encoder"),
+            .contains("need a pixel run with the dual-path encoder"),
         "{}",
         String::from_utf8_lossy(&refused.stderr)
     );

@@ -12,7 +12,10 @@ mod resize;
 mod standin;
 
 pub use resize::resize_bilinear;
-pub use standin::{STANDIN_PHOTOS, StandinSet, write_standin_set};
+pub use standin::{
+    STANDIN_PHOTOS, StandinSet, default_standin_dir, ensure_standin_set, standin_photos_dir,
+    write_standin_set,
+};
 
 use crate::EnvError;
 use std::path::Path;

@@ -41,6 +41,58 @@ pub struct StandinSet {
     pub hard: usize,
 }
 
+/// Where the stand-in set lives by default: `.deps/dmcgb-standin` in this workspace (found
+/// from its root at build time), or `None` outside a workspace build.
+pub fn default_standin_dir() -> Option<PathBuf> {
+    option_env!("SIMOUN_ROOT").map(|root| PathBuf::from(root).join(".deps/dmcgb-standin"))
+}
+
+/// scikit-image's `skimage/data` in the project venv, holding the [`STANDIN_PHOTOS`].
+pub fn standin_photos_dir() -> Result<PathBuf, EnvError> {
+    let root = option_env!("SIMOUN_ROOT").map(PathBuf::from);
+    let lib = root.map(|r| r.join(".venv/lib"));
+    if let Some(entries) = lib.as_ref().and_then(|l| std::fs::read_dir(l).ok()) {
+        for entry in entries.flatten() {
+            let dir = entry.path().join("site-packages/skimage/data");
+            if dir.join(STANDIN_PHOTOS[0]).is_file() {
+                return Ok(dir);
+            }
+        }
+    }
+    Err(video_error(
+        lib.as_deref().unwrap_or(Path::new(".venv/lib")),
+        "scikit-image's photographs (skimage/data) are not in the project venv: run `cargo xtask setup`",
+    ))
+}
+
+/// The stand-in set at `dir`, written there first (atomically, so concurrent runs agree)
+/// when it is not complete. Returns whether it was written now.
+pub fn ensure_standin_set(dir: &Path) -> Result<bool, EnvError> {
+    if dir.join("video_hard/video99.mp4").is_file() && dir.join("video_easy/video9.mp4").is_file() {
+        return Ok(false);
+    }
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| video_error(parent, e))?;
+    let partial = parent.join(format!(
+        ".{}.partial-{}",
+        dir.file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&partial);
+    write_standin_set(&standin_photos_dir()?, &partial)?;
+    match std::fs::rename(&partial, dir) {
+        Ok(()) => Ok(true),
+        // Another process finished first: its set is the same.
+        Err(_) if dir.join("video_hard/video99.mp4").is_file() => {
+            let _ = std::fs::remove_dir_all(&partial);
+            Ok(false)
+        }
+        Err(e) => Err(video_error(dir, e)),
+    }
+}
+
 /// Writes the stand-in set under `out` from the [`STANDIN_PHOTOS`] in `photos`: ten
 /// gentle pans (one per photograph) for video-easy, a hundred faster pans with zoom (ten
 /// paths per photograph) for video-hard. Deterministic: the same photographs give the

@@ -56,6 +56,69 @@ pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
         "ratio simoun/dm_control",
         ours / theirs
     );
+    compositing_cost(&config, args.steps, args.repeats)
+}
+
+/// DMControl-GB's video-hard frame (green-screen render, then the clip composited)
+/// against a plain render, in ms per frame, and the compositing alone.
+fn compositing_cost(config: &DmcConfig, frames: usize, repeats: usize) -> Result<()> {
+    use simoun_envs::dmc::SceneColors;
+    use simoun_envs::video::{default_standin_dir, ensure_standin_set};
+    use simoun_envs::wrappers::{HsvKey, VideoBackground, clip_paths, composite};
+    let dir = default_standin_dir().context("no workspace for the stand-in clips")?;
+    ensure_standin_set(&dir)?;
+    let ms_per_frame = |env: &mut dyn Env| -> Result<f64> {
+        env.reset(Some(0))?;
+        let mut times = Vec::new();
+        for _ in 0..=repeats {
+            let start = Instant::now();
+            for _ in 0..frames {
+                env.render()?;
+            }
+            times.push(start.elapsed().as_secs_f64() * 1e3 / frames as f64);
+        }
+        Ok(median(times[1..].to_vec()))
+    };
+    let mut plain = DmcEnv::new(config)?;
+    let green = DmcEnv::new(&DmcConfig {
+        colors: SceneColors::GreenScreen { floor: true },
+        ..config.clone()
+    })?;
+    let clips = clip_paths(&dir.join("video_hard"), 100)?;
+    let mut video = VideoBackground::new(green, clips, 0)?;
+    let plain_ms = ms_per_frame(&mut plain)?;
+    let video_ms = ms_per_frame(&mut video)?;
+    // The compositing alone, on one rendered frame and one background.
+    // (a copy of the green-screen frame each time, so every time keys the same pixels).
+    let mut green = DmcEnv::new(&DmcConfig {
+        colors: SceneColors::GreenScreen { floor: true },
+        ..config.clone()
+    })?;
+    green.reset(Some(0))?;
+    let keyed = green.render()?;
+    let background = vec![7u8; keyed.height * keyed.width * 3];
+    let mut times = Vec::new();
+    for _ in 0..=repeats {
+        let start = Instant::now();
+        for _ in 0..frames {
+            let mut frame = keyed.clone();
+            composite(&mut frame, &background, &HsvKey::DMCGB);
+        }
+        times.push(start.elapsed().as_secs_f64() * 1e3 / frames as f64);
+    }
+    let composite_ms = median(times[1..].to_vec());
+    println!(
+        "  video-hard frames ({f}x{f}, stand-in clips), ms per frame:",
+        f = config.frame_size
+    );
+    println!("  {:<22} {:>12.3}", "plain render", plain_ms);
+    println!("  {:<22} {:>12.3}", "video-hard render", video_ms);
+    println!("  {:<22} {:>12.3}", "  of which compositing", composite_ms);
+    println!(
+        "  {:<22} {:>12.2}x",
+        "ratio video-hard/plain",
+        video_ms / plain_ms
+    );
     Ok(())
 }
 

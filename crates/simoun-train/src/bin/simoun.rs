@@ -147,6 +147,13 @@ struct AnalyzeArgs {
     /// Seed of the states' sampling.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also write Fig. 7's pictures of the structure masks X^m and X^a (Eq. 5) beside
+    /// their frames, trained and at initialisation, as PNGs in this folder.
+    #[arg(long, value_name = "DIR")]
+    masks: Option<PathBuf>,
+    /// Replay states pictured with --masks.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..=64))]
+    mask_states: u64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -344,6 +351,21 @@ fn train(args: TrainArgs) -> Result<()> {
 
 fn analyze(args: AnalyzeArgs) -> Result<()> {
     simoun_train::thread_pool::configure(false)?;
+    if let Some(dir) = &args.masks {
+        let files = simoun_train::structure_masks::write_mask_figures(
+            &args.run_dir,
+            dir,
+            args.mask_states as usize,
+            args.seed,
+        )?;
+        println!(
+            "structure masks (Fig. 7) of {}: {} pictures in {} (rows: trained, initialisation; \
+             panels: frames t-2, t-1, t, |X^m|, |X^a|, each over frame t)",
+            args.run_dir.display(),
+            files.len(),
+            dir.display()
+        );
+    }
     let (step, rows) = simoun_train::embedding_analysis::analyze_run(
         &args.run_dir,
         args.states as usize,
