@@ -152,6 +152,16 @@ pub fn analyze_run(
     Ok((sample.env_step, rows))
 }
 
+/// The agent's dual-path encoder, detached from autodiff, for the analyses' forward passes.
+pub(crate) fn inference_encoder(agent: &Agent) -> Result<simoun_nn::DualPathEncoder> {
+    Ok(agent
+        .encoder()
+        .and_then(|e| e.dual_path())
+        .context("a dual-path encoder")?
+        .clone()
+        .no_grad())
+}
+
 /// One vector per state.
 type Samples = Vec<Vec<f64>>;
 
@@ -163,12 +173,7 @@ fn features(
     n: usize,
     [k, h, w]: [usize; 3],
 ) -> Result<(Samples, Samples)> {
-    let encoder = agent
-        .encoder()
-        .and_then(|e| e.dual_path())
-        .context("a dual-path encoder")?
-        .clone()
-        .no_grad();
+    let encoder = inference_encoder(agent)?;
     let per_stack = k * 3 * h * w;
     let (mut motion, mut change) = (Vec::with_capacity(n), Vec::with_capacity(n));
     let host = |t: burn::tensor::Tensor<2>| -> Samples {

@@ -30,8 +30,10 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
 /// empty in rows of logs begun before the column).
 pub const EVAL_HEADER: &str =
     "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct,mode";
-/// Columns of the logs that hold names, not numbers.
-const TEXT_COLUMNS: [&str; 1] = ["mode"];
+/// Columns of the logs that hold names, not numbers, each with its check of a cell.
+const TEXT_COLUMNS: [(&str, fn(&str) -> bool); 1] = [("mode", |cell| {
+    simoun_envs::DistractionMode::from_name(cell).is_some()
+})];
 /// The episode measures `eval.csv` logs after its first four columns, in its order.
 pub const EVAL_MEASURES: [&str; 4] = ["distance_m", "crash_intensity", "steer_pct", "brake_pct"];
 
@@ -203,16 +205,20 @@ fn kept_rows(
             ));
         }
         last_step = step;
-        let numeric = header
-            .split(',')
-            .map(|name| !TEXT_COLUMNS.contains(&name))
-            .skip(1);
-        if let Some((bad, _)) = fields[1..]
-            .iter()
-            .zip(numeric)
-            .find(|(f, numeric)| *numeric && !f.is_empty() && f.parse::<f64>().is_err())
-        {
-            return Err(damaged(line, format!("`{bad}` is not a number")));
+        for (name, cell) in header.split(',').zip(&fields).skip(1) {
+            if cell.is_empty() {
+                continue;
+            }
+            match TEXT_COLUMNS.iter().find(|(n, _)| *n == name) {
+                Some((_, valid)) if !valid(cell) => {
+                    return Err(damaged(line, format!("`{cell}` is not a valid {name}")));
+                }
+                Some(_) => {}
+                None if cell.parse::<f64>().is_err() => {
+                    return Err(damaged(line, format!("`{cell}` is not a number")));
+                }
+                None => {}
+            }
         }
         if step < keep.below_step {
             kept.push(format!("{text}{}", ",".repeat(missing)));
@@ -280,9 +286,14 @@ mod tests {
         CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text, format!("{EVAL_HEADER}\n0,1.0,0.0,2,,,,,\n"));
-        // A name in a numeric column is still damage.
-        std::fs::write(&path, format!("{EVAL_HEADER}\n0,train,0.0,2,,,,,train\n")).unwrap();
-        assert!(CsvLog::open(&path, EVAL_HEADER, Some(keep)).is_err());
+        // A name in a numeric column, or an unknown mode, is damage.
+        for row in ["0,train,0.0,2,,,,,train", "0,1.0,0.0,2,,,,,tbain"] {
+            std::fs::write(&path, format!("{EVAL_HEADER}\n{row}\n")).unwrap();
+            assert!(
+                CsvLog::open(&path, EVAL_HEADER, Some(keep)).is_err(),
+                "{row}"
+            );
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

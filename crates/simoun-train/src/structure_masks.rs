@@ -6,9 +6,8 @@
 //! enlarged from the trunk's grid to the frame and scaled to its own maximum), then each
 //! mask laid over frame t; a second row shows the same for the encoder at initialisation.
 
-use crate::embedding_analysis::CheckpointSample;
+use crate::embedding_analysis::{CheckpointSample, inference_encoder};
 use anyhow::{Context, Result, bail};
-use burn::module::Module;
 use burn::tensor::Tensor;
 use simoun_sac::Agent;
 use std::path::{Path, PathBuf};
@@ -88,12 +87,7 @@ pub fn write_mask_figures(
 type MaskPair = (Vec<f32>, Vec<f32>);
 
 fn masks(agent: &Agent, stacks: &[u8], n: usize, [k, h, w]: [usize; 3]) -> Result<Vec<MaskPair>> {
-    let encoder = agent
-        .encoder()
-        .and_then(|e| e.dual_path())
-        .context("a dual-path encoder")?
-        .clone()
-        .no_grad();
+    let encoder = inference_encoder(agent)?;
     let per_stack = k * 3 * h * w;
     let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(16) {

@@ -21,22 +21,7 @@ fn a_pixel_run_gets_both_rows_and_others_are_refused() {
     let root = std::env::temp_dir().join(format!("simoun-analyze-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let pixels = root.join("pixels");
-    let sets = [
-        "frame_size=24",
-        "render_size=32",
-        "render_quality=fast",
-        "agent.encoder.height=24",
-        "agent.encoder.width=24",
-        "agent.hidden_dim=16",
-        "agent.aux_hidden_dim=16",
-        "batch_size=4",
-        "init_env_steps=400",
-        "total_env_steps=800",
-        "eval_every=800",
-        "eval_episodes=1",
-        "checkpoint_every=800",
-        "eval_video=false",
-    ];
+    let sets = common::TINY_PIXELS;
     assert!(
         common::pixel_run(&pixels, &sets)
             .output()

@@ -3,8 +3,9 @@
 //! row per evaluation and mode, in order, none twice; the envs of each mode see what the
 //! mode shows.
 
-use simoun_envs::DistractionMode;
-use simoun_envs::Env;
+mod common;
+
+use simoun_envs::{DistractionMode, Env};
 use simoun_train::trainer::{make_env, make_env_in};
 use simoun_train::{TrainConfig, Trainer};
 
@@ -12,25 +13,16 @@ fn config() -> TrainConfig {
     TrainConfig::dmc("cartpole-swingup")
         .unwrap()
         .with_overrides(
-            &[
-                "frame_size=24",
-                "render_size=32",
-                "render_quality=fast",
-                "agent.encoder.height=24",
-                "agent.encoder.width=24",
-                "agent.hidden_dim=16",
-                "agent.aux_hidden_dim=16",
-                "batch_size=4",
-                "init_env_steps=400",
-                "total_env_steps=800",
-                "eval_every=400",
-                "eval_episodes=1",
-                "checkpoint_every=400",
-                "eval_video=false",
-                "distraction.mode=video-hard",
-                r#"eval_modes=["train", "color-hard", "video-easy"]"#,
-            ]
-            .map(String::from),
+            &common::TINY_PIXELS
+                .into_iter()
+                .chain([
+                    "eval_every=400",
+                    "checkpoint_every=400",
+                    "distraction.mode=video-hard",
+                    r#"eval_modes=["train", "color-hard", "video-easy"]"#,
+                ])
+                .map(String::from)
+                .collect::<Vec<_>>(),
         )
         .unwrap()
 }

@@ -19,6 +19,25 @@ pub fn pixel_run(dir: &Path, sets: &[&str]) -> Command {
     train(dir, sets)
 }
 
+/// `--set`s of a pixel run small enough for a test: 24x24 frames rendered fast, small
+/// networks and batch, 800 env steps, one evaluation episode, no video.
+pub const TINY_PIXELS: [&str; 14] = [
+    "frame_size=24",
+    "render_size=32",
+    "render_quality=fast",
+    "agent.encoder.height=24",
+    "agent.encoder.width=24",
+    "agent.hidden_dim=16",
+    "agent.aux_hidden_dim=16",
+    "batch_size=4",
+    "init_env_steps=400",
+    "total_env_steps=800",
+    "eval_every=800",
+    "eval_episodes=1",
+    "checkpoint_every=800",
+    "eval_video=false",
+];
+
 fn train(dir: &Path, sets: &[&str]) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_simoun"));
     command.args(["train", "--run-dir"]).arg(dir);
