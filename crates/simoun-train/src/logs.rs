@@ -30,8 +30,10 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
 /// empty in rows of logs begun before the column).
 pub const EVAL_HEADER: &str =
     "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct,mode";
+/// Whether a cell of a text column holds a valid value.
+type CellCheck = fn(&str) -> bool;
 /// Columns of the logs that hold names, not numbers, each with its check of a cell.
-const TEXT_COLUMNS: [(&str, fn(&str) -> bool); 1] = [("mode", |cell| {
+const TEXT_COLUMNS: [(&str, CellCheck); 1] = [("mode", |cell| {
     simoun_envs::DistractionMode::from_name(cell).is_some()
 })];
 /// The episode measures `eval.csv` logs after its first four columns, in its order.
