@@ -58,8 +58,9 @@ pub struct EvalRow {
     pub values: std::collections::BTreeMap<String, f64>,
 }
 
-/// The modes of `rows` in the order they first appear (the training setting first).
-pub fn modes(rows: &[EvalRow]) -> Vec<String> {
+/// The evaluation modes of `rows` in the order they first appear (the training setting
+/// first), each once.
+pub fn modes<'a>(rows: impl IntoIterator<Item = &'a EvalRow>) -> Vec<String> {
     let mut modes: Vec<String> = Vec::new();
     for r in rows {
         if !modes.contains(&r.mode) {

@@ -130,6 +130,20 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
+/// One row of a report table: what it shows and where its paper value is.
+struct TableRow {
+    /// The row's first cell.
+    label: String,
+    /// The task whose runs fill it.
+    task: String,
+    /// The eval.csv column shown.
+    column: String,
+    /// The evaluation mode of the rows read.
+    mode: String,
+    /// The row key in the paper's table (`experiments/paper/NAME.csv`).
+    paper_row: String,
+}
+
 /// A published number: mean and (where given) std.
 type Published = (f64, Option<f64>);
 
@@ -337,12 +351,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
         .collect();
     // Evaluation modes (DMControl-GB settings) of the runs, the training setting first;
     // with more than one, each task has a row per mode.
-    let mut eval_modes: Vec<String> = Vec::new();
-    for m in runs.iter().flat_map(|r| modes(&r.evals)) {
-        if !eval_modes.contains(&m) {
-            eval_modes.push(m);
-        }
-    }
+    let mut eval_modes = modes(runs.iter().flat_map(|r| &r.evals));
     if eval_modes.is_empty() {
         eval_modes.push("train".into());
     }
@@ -371,6 +380,40 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
         p.keys()
             .all(|(_, row, _)| MEASURES.iter().any(|(m, _)| m == row))
     });
+    let rows: Vec<TableRow> = if measure_rows {
+        let task = &experiment.tasks[0];
+        MEASURES
+            .iter()
+            .map(|(column, label)| TableRow {
+                label: label.to_string(),
+                task: task.clone(),
+                column: column.to_string(),
+                mode: eval_modes[0].clone(),
+                paper_row: column.to_string(),
+            })
+            .collect()
+    } else {
+        experiment
+            .tasks
+            .iter()
+            .flat_map(|t| {
+                eval_modes.iter().map(move |m| {
+                    let (label, paper_row) = if multi_mode {
+                        (format!("{t} ({m})"), format!("{t} {m}"))
+                    } else {
+                        (t.clone(), t.clone())
+                    };
+                    TableRow {
+                        label,
+                        task: t.clone(),
+                        column: "mean_return".into(),
+                        mode: m.clone(),
+                        paper_row,
+                    }
+                })
+            })
+            .collect()
+    };
     for &point in &experiment.report_at {
         writeln!(md, "## At {point} env steps\n")?;
         let mut header = String::from("|  |");
@@ -384,42 +427,16 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
             }
         }
         writeln!(md, "{header}\n{rule}")?;
-        // (label, task, column, mode, the paper's row key)
-        let rows: Vec<(String, String, String, String, String)> = if measure_rows {
-            let task = &experiment.tasks[0];
-            MEASURES
-                .iter()
-                .map(|(col, label)| {
-                    let (c, m) = (col.to_string(), eval_modes[0].clone());
-                    (label.to_string(), task.clone(), c.clone(), m, c)
-                })
-                .collect()
-        } else {
-            experiment
-                .tasks
-                .iter()
-                .flat_map(|t| {
-                    eval_modes.iter().map(move |m| {
-                        let (label, key) = if multi_mode {
-                            (format!("{t} ({m})"), format!("{t} {m}"))
-                        } else {
-                            (t.clone(), t.clone())
-                        };
-                        (label, t.clone(), "mean_return".to_string(), m.clone(), key)
-                    })
-                })
-                .collect()
-        };
-        for (label, task, column, mode, key_row) in rows {
-            let mut line = format!("| {label} |");
+        for row in &rows {
+            let mut line = format!("| {} |", row.label);
             for v in &variants {
                 line.push_str(&format!(
                     " {} |",
-                    our_cell(&select(v, &task), point, &column, &mode)
+                    our_cell(&select(v, &row.task), point, &row.column, &row.mode)
                 ));
                 if let Some(p) = &paper {
                     let cell = p
-                        .get(&(point, key_row.clone(), method(&experiment, v)))
+                        .get(&(point, row.paper_row.clone(), method(&experiment, v)))
                         .map(|(m, s)| format_value(*m, *s))
                         .unwrap_or_else(|| "–".into());
                     line.push_str(&format!(" {cell} |"));

@@ -119,6 +119,15 @@ impl Observation {
         }
     }
 
+    /// The observation with its pixels passed through `f` (a state is returned as it is):
+    /// what wrappers that draw on frames do to each observation.
+    pub fn map_pixels(self, f: impl FnOnce(Pixels) -> Pixels) -> Self {
+        match self {
+            Observation::Pixels(p) => Observation::Pixels(f(p)),
+            state => state,
+        }
+    }
+
     /// The state vector, if this is a state observation.
     pub fn state(&self) -> Option<&[f32]> {
         match self {

@@ -8,7 +8,10 @@
 //! trait.
 
 mod env;
+mod episode_key;
 mod error;
+#[cfg(any(feature = "dmc", feature = "gym", feature = "video"))]
+mod venv;
 pub mod wrappers;
 
 #[cfg(feature = "dmc")]

@@ -91,14 +91,7 @@ impl CheckpointSample {
         // Both agents from one env: the second is made as the first (same seed, same
         // init), then takes the checkpoint's weights.
         let (env, initial, device) = Trainer::env_and_agent(&config)?;
-        let (state_dim, action_dim) = crate::trainer::dims(env.as_ref());
-        let mut trained = Agent::new(
-            config.agent.clone(),
-            state_dim,
-            action_dim,
-            &device,
-            config.seed,
-        )?;
+        let mut trained = Trainer::new_agent(&config, env.as_ref(), &device)?;
         trained.restore(&state.agent)?;
         Ok(Self {
             config,

@@ -148,7 +148,6 @@ pub fn pixel_tensors(
     agent.pixel_batch(batch, [height, width])
 }
 
-/// The state size and action size of an environment.
 /// The state size (0 for pixels) and the action size of `env`.
 pub(crate) fn dims(env: &dyn Env) -> (usize, usize) {
     let spec = env.spec();
@@ -369,16 +368,22 @@ impl Trainer {
     /// The training env and a fresh agent sized for it, on the config's device.
     pub(crate) fn env_and_agent(config: &TrainConfig) -> Result<(Box<dyn Env>, Agent, Device)> {
         let env = make_env(config)?;
-        let (state_dim, action_dim) = dims(env.as_ref());
         let device = device(&config.backend)?;
-        let agent = Agent::new(
+        let agent = Self::new_agent(config, env.as_ref(), &device)?;
+        Ok((env, agent, device))
+    }
+
+    /// A fresh agent of `config` sized for `env` on `device`, initialised from the run
+    /// seed (the same weights each time).
+    pub(crate) fn new_agent(config: &TrainConfig, env: &dyn Env, device: &Device) -> Result<Agent> {
+        let (state_dim, action_dim) = dims(env);
+        Ok(Agent::new(
             config.agent.clone(),
             state_dim,
             action_dim,
-            &device,
+            device,
             config.seed,
-        )?;
-        Ok((env, agent, device))
+        )?)
     }
 
     fn replay_config(config: &TrainConfig, env: &dyn Env) -> ReplayConfig {

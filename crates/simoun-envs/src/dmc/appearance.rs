@@ -126,11 +126,10 @@ pub enum SceneColors {
     },
 }
 
-/// The index into a colour set of the episode with `episode_key` under `seed`.
-pub fn color_index(seed: u64, episode_key: u64) -> usize {
-    let key =
-        seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ episode_key.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    (StdRng::seed_from_u64(key).random::<u64>() % COLOR_SET_SIZE as u64) as usize
+/// The index into a colour set of the episode with key `episode_key`
+/// ([`crate::episode_key`]).
+pub(super) fn color_index(episode_key: u64) -> usize {
+    (StdRng::seed_from_u64(episode_key).random::<u64>() % COLOR_SET_SIZE as u64) as usize
 }
 
 /// Applies [`Appearance`]s to one task: its spec, kept to regenerate the textures.

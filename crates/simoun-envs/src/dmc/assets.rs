@@ -17,19 +17,16 @@ pub fn suite_dir() -> Result<PathBuf, EnvError> {
         }
         searched.push(dir);
     }
-    if let Some(root) = option_env!("SIMOUN_ROOT") {
-        let lib = PathBuf::from(root).join(".venv/lib");
-        if let Ok(entries) = std::fs::read_dir(&lib) {
-            for entry in entries.flatten() {
-                let dir = entry.path().join("site-packages/dm_control/suite");
-                if dir.join("cartpole.xml").exists() {
-                    return Ok(dir);
-                }
-                searched.push(dir);
+    if let Some(venv) = crate::venv::project_venv() {
+        for packages in crate::venv::site_packages(&venv) {
+            let dir = packages.join("dm_control/suite");
+            if dir.join("cartpole.xml").exists() {
+                return Ok(dir);
             }
+            searched.push(dir);
         }
         if searched.is_empty() {
-            searched.push(lib);
+            searched.push(venv.join("lib"));
         }
     }
     Err(EnvError::AssetsNotFound { searched })

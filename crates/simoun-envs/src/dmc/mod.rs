@@ -18,7 +18,7 @@ mod tolerance;
 mod walker;
 
 pub use appearance::{
-    Appearance, COLOR_SET_SIZE, EASY_COLOR_RANGE, GREEN_SCREEN, Rgb, SceneColors, color_index,
+    Appearance, COLOR_SET_SIZE, EASY_COLOR_RANGE, GREEN_SCREEN, Rgb, SceneColors,
 };
 pub use assets::{SUITE_DIR_VAR, suite_dir};
 pub use ball_in_cup::BallInCupCatch;
@@ -301,8 +301,8 @@ impl Env for DmcEnv {
             self.rng = StdRng::seed_from_u64(seed);
         }
         if let SceneColors::Random { seed: stream, .. } = self.colors {
-            let episode_key = seed.unwrap_or(self.resets | (1 << 63));
-            let appearance = self.color_set[color_index(stream, episode_key)];
+            let key = crate::episode_key::episode_key(stream, seed, self.resets);
+            let appearance = self.color_set[appearance::color_index(key)];
             self.set_appearance(&appearance)?;
         }
         self.resets += 1;

@@ -16,18 +16,14 @@ static BRIDGE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 
 /// The venv directories to add: `$SIMOUN_PYTHON_VENV`, else the project's `.venv`.
 fn site_dirs() -> Vec<String> {
-    let venv = std::env::var_os(VENV_VAR)
+    let Some(venv) = std::env::var_os(VENV_VAR)
         .map(PathBuf::from)
-        .or_else(|| option_env!("SIMOUN_ROOT").map(|root| PathBuf::from(root).join(".venv")));
-    let Some(lib) = venv.map(|v| v.join("lib")) else {
+        .or_else(crate::venv::project_venv)
+    else {
         return Vec::new();
     };
-    let Ok(entries) = std::fs::read_dir(lib) else {
-        return Vec::new();
-    };
-    entries
-        .flatten()
-        .map(|e| e.path().join("site-packages"))
+    crate::venv::site_packages(&venv)
+        .into_iter()
         .filter(|p| p.is_dir())
         .map(|p| p.display().to_string())
         .collect()

@@ -49,18 +49,19 @@ pub fn default_standin_dir() -> Option<PathBuf> {
 
 /// scikit-image's `skimage/data` in the project venv, holding the [`STANDIN_PHOTOS`].
 pub fn standin_photos_dir() -> Result<PathBuf, EnvError> {
-    let root = option_env!("SIMOUN_ROOT").map(PathBuf::from);
-    let lib = root.map(|r| r.join(".venv/lib"));
-    if let Some(entries) = lib.as_ref().and_then(|l| std::fs::read_dir(l).ok()) {
-        for entry in entries.flatten() {
-            let dir = entry.path().join("site-packages/skimage/data");
-            if dir.join(STANDIN_PHOTOS[0]).is_file() {
-                return Ok(dir);
-            }
-        }
+    let venv = crate::venv::project_venv();
+    let found = venv
+        .iter()
+        .flat_map(|v| crate::venv::site_packages(v))
+        .find_map(|packages| {
+            let dir = packages.join("skimage/data");
+            dir.join(STANDIN_PHOTOS[0]).is_file().then_some(dir)
+        });
+    if let Some(dir) = found {
+        return Ok(dir);
     }
     Err(video_error(
-        lib.as_deref().unwrap_or(Path::new(".venv/lib")),
+        &venv.map_or_else(|| PathBuf::from(".venv/lib"), |v| v.join("lib")),
         "scikit-image's photographs (skimage/data) are not in the project venv: run `cargo xtask setup`",
     ))
 }

@@ -96,7 +96,7 @@ pub fn clip_paths(dir: &Path, count: usize) -> Result<Vec<PathBuf>, EnvError> {
         return Err(EnvError::Video {
             path: missing.clone(),
             reason: format!(
-                "missing: {} should hold video0.mp4 .. video{}.mp4 (DMControl-GB's data/{} folder, or the stand-in set that `cargo xtask setup` writes)",
+                "missing: {} should hold video0.mp4 .. video{}.mp4 (DMControl-GB's data/{} folder, or leave distraction.videos unset for the stand-in set)",
                 dir.display(),
                 count - 1,
                 dir.file_name()
@@ -113,7 +113,6 @@ pub struct VideoBackground<E> {
     inner: E,
     clips: Vec<PathBuf>,
     offset: u64,
-    key: HsvKey,
     resets: u64,
     loaded: Option<(usize, Video)>,
     frame: usize,
@@ -143,7 +142,6 @@ impl<E: Env> VideoBackground<E> {
             inner,
             clips,
             offset,
-            key: HsvKey::DMCGB,
             resets: 0,
             loaded: None,
             frame: 0,
@@ -158,16 +156,9 @@ impl<E: Env> VideoBackground<E> {
     fn paint(&self, mut pixels: Pixels) -> Pixels {
         if let Some((_, video)) = &self.loaded {
             let background = &video.frames[self.frame % video.frames.len()];
-            composite(&mut pixels, background, &self.key);
+            composite(&mut pixels, background, &HsvKey::DMCGB);
         }
         pixels
-    }
-
-    fn paint_obs(&self, obs: Observation) -> Observation {
-        match obs {
-            Observation::Pixels(p) => Observation::Pixels(self.paint(p)),
-            other => other,
-        }
     }
 }
 
@@ -190,7 +181,7 @@ impl<E: Env> Env for VideoBackground<E> {
             self.loaded = Some((index, video));
         }
         self.frame = 0;
-        Ok(self.paint_obs(obs))
+        Ok(obs.map_pixels(|p| self.paint(p)))
     }
 
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
@@ -201,7 +192,7 @@ impl<E: Env> Env for VideoBackground<E> {
 
     fn observe(&mut self) -> Result<Observation, EnvError> {
         let obs = self.inner.observe()?;
-        Ok(self.paint_obs(obs))
+        Ok(obs.map_pixels(|p| self.paint(p)))
     }
 
     fn render(&mut self) -> Result<Pixels, EnvError> {

@@ -248,13 +248,6 @@ impl<E: Env> Weather<E> {
         }
         pixels
     }
-
-    fn paint_obs(&self, obs: Observation) -> Observation {
-        match obs {
-            Observation::Pixels(p) => Observation::Pixels(self.paint(p)),
-            other => other,
-        }
-    }
 }
 
 impl<E: Env> Env for Weather<E> {
@@ -264,13 +257,11 @@ impl<E: Env> Env for Weather<E> {
 
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
         let obs = self.inner.reset(seed)?;
-        let episode_key = seed.unwrap_or(self.episodes | (1 << 63));
-        let key = self.config.seed.wrapping_mul(0x2545_F491_4F6C_DD1D)
-            ^ episode_key.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let key = crate::episode_key::episode_key(self.config.seed, seed, self.episodes);
         self.episode = Some(EpisodeWeather::draw(&self.config, key));
         self.episodes += 1;
         self.step = 0;
-        Ok(self.paint_obs(obs))
+        Ok(obs.map_pixels(|p| self.paint(p)))
     }
 
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
@@ -281,7 +272,7 @@ impl<E: Env> Env for Weather<E> {
 
     fn observe(&mut self) -> Result<Observation, EnvError> {
         let obs = self.inner.observe()?;
-        Ok(self.paint_obs(obs))
+        Ok(obs.map_pixels(|p| self.paint(p)))
     }
 
     fn render(&mut self) -> Result<Pixels, EnvError> {

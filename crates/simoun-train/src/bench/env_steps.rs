@@ -67,46 +67,27 @@ fn compositing_cost(config: &DmcConfig, frames: usize, repeats: usize) -> Result
     use simoun_envs::wrappers::{HsvKey, VideoBackground, clip_paths, composite};
     let dir = default_standin_dir().context("no workspace for the stand-in clips")?;
     ensure_standin_set(&dir)?;
-    let ms_per_frame = |env: &mut dyn Env| -> Result<f64> {
-        env.reset(Some(0))?;
-        let mut times = Vec::new();
-        for _ in 0..=repeats {
-            let start = Instant::now();
-            for _ in 0..frames {
-                env.render()?;
-            }
-            times.push(start.elapsed().as_secs_f64() * 1e3 / frames as f64);
-        }
-        Ok(median(times[1..].to_vec()))
-    };
     let mut plain = DmcEnv::new(config)?;
-    let green = DmcEnv::new(&DmcConfig {
-        colors: SceneColors::GreenScreen { floor: true },
-        ..config.clone()
-    })?;
-    let clips = clip_paths(&dir.join("video_hard"), 100)?;
-    let mut video = VideoBackground::new(green, clips, 0)?;
-    let plain_ms = ms_per_frame(&mut plain)?;
-    let video_ms = ms_per_frame(&mut video)?;
-    // The compositing alone, on one rendered frame and one background.
-    // (a copy of the green-screen frame each time, so every time keys the same pixels).
+    plain.reset(Some(0))?;
+    let plain_ms = ms_per_call(frames, repeats, || plain.render().map(drop))?;
     let mut green = DmcEnv::new(&DmcConfig {
         colors: SceneColors::GreenScreen { floor: true },
         ..config.clone()
     })?;
     green.reset(Some(0))?;
+    // The compositing alone, on a copy of one green-screen frame each time (so every time
+    // keys the same pixels) and one background.
     let keyed = green.render()?;
     let background = vec![7u8; keyed.height * keyed.width * 3];
-    let mut times = Vec::new();
-    for _ in 0..=repeats {
-        let start = Instant::now();
-        for _ in 0..frames {
-            let mut frame = keyed.clone();
-            composite(&mut frame, &background, &HsvKey::DMCGB);
-        }
-        times.push(start.elapsed().as_secs_f64() * 1e3 / frames as f64);
-    }
-    let composite_ms = median(times[1..].to_vec());
+    let composite_ms = ms_per_call(frames, repeats, || {
+        let mut frame = keyed.clone();
+        composite(&mut frame, &background, &HsvKey::DMCGB);
+        Ok(())
+    })?;
+    let clips = clip_paths(&dir.join("video_hard"), 100)?;
+    let mut video = VideoBackground::new(green, clips, 0)?;
+    video.reset(Some(0))?;
+    let video_ms = ms_per_call(frames, repeats, || video.render().map(drop))?;
     println!(
         "  video-hard frames ({f}x{f}, stand-in clips), ms per frame:",
         f = config.frame_size
@@ -120,6 +101,24 @@ fn compositing_cost(config: &DmcConfig, frames: usize, repeats: usize) -> Result
         video_ms / plain_ms
     );
     Ok(())
+}
+
+/// Milliseconds per call of `f`, the median over `repeats` timed runs of `calls` calls
+/// after one untimed run.
+fn ms_per_call(
+    calls: usize,
+    repeats: usize,
+    mut f: impl FnMut() -> Result<(), simoun_envs::EnvError>,
+) -> Result<f64> {
+    let mut times = Vec::new();
+    for _ in 0..=repeats {
+        let start = Instant::now();
+        for _ in 0..calls {
+            f()?;
+        }
+        times.push(start.elapsed().as_secs_f64() * 1e3 / calls as f64);
+    }
+    Ok(median(times[1..].to_vec()))
 }
 
 /// The driving task: ours (Rust driving highway-env through the bridge, Eq. 1 in Rust)
