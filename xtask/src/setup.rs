@@ -59,6 +59,11 @@ impl Layout {
         self.root.join("requirements/base.txt")
     }
 
+    /// Packages installed without their dependencies (their pins would clash with base.txt).
+    fn requirements_no_deps(&self) -> PathBuf {
+        self.root.join("requirements/no-deps.txt")
+    }
+
     fn stamp(&self) -> PathBuf {
         self.venv().join(".simoun-requirements")
     }
@@ -73,8 +78,11 @@ pub fn ensure(layout: &Layout) -> Result<()> {
 }
 
 fn ensure_venv(layout: &Layout) -> Result<()> {
-    let requirements = fs::read_to_string(layout.requirements())
-        .with_context(|| format!("reading {}", layout.requirements().display()))?;
+    let read = |path: PathBuf| {
+        fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))
+    };
+    // The stamp holds both files: editing either reinstalls.
+    let requirements = read(layout.requirements())? + &read(layout.requirements_no_deps())?;
     if fs::read_to_string(layout.stamp()).ok().as_deref() == Some(requirements.as_str()) {
         return Ok(());
     }
@@ -98,6 +106,21 @@ fn ensure_venv(layout: &Layout) -> Result<()> {
             "-r",
         ])
         .arg(layout.requirements()))?;
+    eprintln!(
+        "setup: installing {} (without dependencies)",
+        layout.requirements_no_deps().display()
+    );
+    run(Command::new(layout.python())
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "-r",
+        ])
+        .arg(layout.requirements_no_deps()))?;
     fs::write(layout.stamp(), requirements)?;
     Ok(())
 }

@@ -1,11 +1,12 @@
 //! One config with every hyperparameter: Table A2's defaults per domain, loadable from
 //! TOML, overridable with `--set key=value`, written beside the run.
 
+use crate::eval_setting::EvalSetting;
 use serde::{Deserialize, Serialize};
 use simoun_envs::DistractionMode;
 use simoun_envs::dmc::{RenderQuality, task_info};
-use simoun_envs::gym::DrivingConfig;
 use simoun_envs::gym::driving::DRIVING;
+use simoun_envs::gym::{DRAWER_TASKS, DrawerConfig, DrivingConfig, TableTexture, is_drawer_task};
 use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
 use std::path::{Path, PathBuf};
@@ -71,6 +72,15 @@ pub struct TrainConfig {
     /// The driving task's settings (used when `task = "driving"`).
     #[serde(default)]
     pub driving: DrivingConfig,
+    /// The DrawerWorld tasks' settings (used when `task` is `drawer-open` or
+    /// `drawer-close`).
+    #[serde(default)]
+    pub drawer: DrawerConfig,
+    /// The table textures each evaluation of a DrawerWorld task runs its episodes on, one
+    /// `eval.csv` row per texture and evaluation (Table A5: `["grid", "fabric"]`); empty:
+    /// the training texture only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub eval_textures: Vec<TableTexture>,
     /// Draw changing weather on the frames (Table A3's harder setting).
     #[serde(default)]
     pub variable_weather: bool,
@@ -156,13 +166,28 @@ pub enum ConfigError {
 }
 
 impl TrainConfig {
-    /// The settings evaluations run in, in `eval.csv`'s order: `eval_modes`, or the
-    /// training setting alone.
-    pub fn evaluation_modes(&self) -> Vec<DistractionMode> {
-        if self.eval_modes.is_empty() {
-            vec![self.distraction.mode]
+    /// The settings evaluations run in, in `eval.csv`'s order: `eval_textures` for a
+    /// DrawerWorld task, else `eval_modes`, or the training setting alone.
+    pub fn evaluation_settings(&self) -> Vec<EvalSetting> {
+        if self.is_drawer() {
+            if self.eval_textures.is_empty() {
+                vec![self.drawer.texture.into()]
+            } else {
+                self.eval_textures.iter().map(|&t| t.into()).collect()
+            }
+        } else if self.eval_modes.is_empty() {
+            vec![self.distraction.mode.into()]
         } else {
-            self.eval_modes.clone()
+            self.eval_modes.iter().map(|&m| m.into()).collect()
+        }
+    }
+
+    /// The setting the agent trains in.
+    pub fn training_setting(&self) -> EvalSetting {
+        if self.is_drawer() {
+            self.drawer.texture.into()
+        } else {
+            self.distraction.mode.into()
         }
     }
 
@@ -180,6 +205,8 @@ impl TrainConfig {
             frame_size: 84,
             render_quality: RenderQuality::Dmc,
             driving: DrivingConfig::default(),
+            drawer: DrawerConfig::default(),
+            eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
             distraction: DistractionConfig::default(),
@@ -223,6 +250,8 @@ impl TrainConfig {
             frame_size: 84,
             render_quality: RenderQuality::Dmc,
             driving,
+            drawer: DrawerConfig::default(),
+            eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
             distraction: DistractionConfig::default(),
@@ -245,16 +274,58 @@ impl TrainConfig {
         }
     }
 
+    /// **[R]** DrawerWorld (Table A5; Table A2 gives no DrawerWorld column): Meta-World's
+    /// drawer task from the `corner` camera at 84x84 on the `grid` table, evaluated on
+    /// `grid` and `fabric` over 100 attempts each; action repeat 2 (250 agent steps per
+    /// 500-step episode), 250,000 env steps, replay 100,000, and the DMControl agent
+    /// (stride 2 then 1, tanh after the LayerNorm) with its learning rates.
+    pub fn drawer(task: &str) -> Result<Self, ConfigError> {
+        if !is_drawer_task(task) {
+            return Err(ConfigError::Invalid {
+                key: "task".into(),
+                reason: format!(
+                    "`{task}` is not a DrawerWorld task; known: {}",
+                    DRAWER_TASKS.join(", ")
+                ),
+            });
+        }
+        let drawer = DrawerConfig::default();
+        let mut agent = AgentConfig::simoun_dmc(3, 84);
+        if let Some(e) = &mut agent.encoder {
+            e.height = drawer.height;
+            e.width = drawer.width;
+        }
+        Ok(Self {
+            task: task.into(),
+            render_size: drawer.height,
+            frame_size: drawer.height,
+            drawer,
+            eval_textures: vec![TableTexture::Grid, TableTexture::Fabric],
+            action_repeat: 2,
+            total_env_steps: 250_000,
+            init_env_steps: 1000,
+            replay_capacity: 100_000,
+            eval_every: 25_000,
+            eval_episodes: 100,
+            checkpoint_every: 25_000,
+            agent,
+            ..Self::dmc("cartpole-swingup")?
+        })
+    }
+
     /// The preset of `task`: its file under `configs/tasks/` (Table A2; the same values
-    /// as [`Self::driving`] and [`Self::dmc`], which a test checks).
+    /// as [`Self::driving`], [`Self::drawer`] and [`Self::dmc`], which a test checks).
     pub fn for_task(task: &str) -> Result<Self, ConfigError> {
         crate::presets::preset(task)
     }
 
-    /// Table A2's settings for `task` as code: [`Self::driving`] or [`Self::dmc`].
+    /// Table A2's settings for `task` as code: [`Self::driving`], [`Self::drawer`] or
+    /// [`Self::dmc`].
     pub fn table_a2(task: &str) -> Result<Self, ConfigError> {
         if task == DRIVING {
             Ok(Self::driving())
+        } else if is_drawer_task(task) {
+            Self::drawer(task)
         } else {
             Self::dmc(task)
         }
@@ -263,6 +334,16 @@ impl TrainConfig {
     /// Whether this is the driving task.
     pub fn is_driving(&self) -> bool {
         self.task == DRIVING
+    }
+
+    /// Whether this is a DrawerWorld task.
+    pub fn is_drawer(&self) -> bool {
+        is_drawer_task(&self.task)
+    }
+
+    /// Whether the task runs through the gymnasium bridge (pixels only, no DMC scene).
+    fn is_gym_task(&self) -> bool {
+        self.is_driving() || self.is_drawer()
     }
 
     /// Plain SAC on `task`'s state vectors, with the same SAC settings.
@@ -362,6 +443,8 @@ impl TrainConfig {
     pub fn frame_dims(&self) -> [usize; 2] {
         if self.is_driving() {
             [self.driving.height, self.driving.width]
+        } else if self.is_drawer() {
+            [self.drawer.height, self.drawer.width]
         } else {
             [self.frame_size, self.frame_size]
         }
@@ -375,14 +458,36 @@ impl TrainConfig {
                 reason: reason.into(),
             })
         };
-        if !self.is_driving() {
+        if !self.is_gym_task() {
             task_info(&self.task).map_err(|e| ConfigError::Invalid {
                 key: "task".into(),
-                reason: format!("{e}, {DRIVING}"),
+                reason: format!("{e}, {DRIVING}, {}", DRAWER_TASKS.join(", ")),
             })?;
         }
-        if self.observation == ObservationMode::State && self.is_driving() {
-            return bad("observation", "the driving task observes pixels only");
+        if self.observation == ObservationMode::State && self.is_gym_task() {
+            return bad(
+                "observation",
+                &format!("the {} task observes pixels only", self.task),
+            );
+        }
+        // Checked for every task, as the [driving] table is.
+        self.drawer.validate().map_err(|e| ConfigError::Invalid {
+            key: "drawer".into(),
+            reason: e.to_string(),
+        })?;
+        if !self.is_drawer() && !self.eval_textures.is_empty() {
+            return bad(
+                "eval_textures",
+                "table textures are DrawerWorld's (task drawer-open or drawer-close)",
+            );
+        }
+        if let Some(t) = self
+            .eval_textures
+            .iter()
+            .enumerate()
+            .find_map(|(i, t)| self.eval_textures[..i].contains(t).then_some(t))
+        {
+            return bad("eval_textures", &format!("`{}` is listed twice", t.name()));
         }
         if self.observation == ObservationMode::State && self.agent.encoder.is_some() {
             return bad(
@@ -444,7 +549,7 @@ impl TrainConfig {
         }
         let distracted = self.distraction.mode != DistractionMode::Train
             || self.eval_modes.iter().any(|m| *m != DistractionMode::Train);
-        if distracted && (self.is_driving() || self.observation == ObservationMode::State) {
+        if distracted && (self.is_gym_task() || self.observation == ObservationMode::State) {
             return bad(
                 if self.distraction.mode != DistractionMode::Train {
                     "distraction.mode"
@@ -581,6 +686,8 @@ fn key_template() -> toml::Value {
         videos: Some(PathBuf::from("videos")),
     };
     config.eval_modes = vec![DistractionMode::Train];
+    config.eval_textures = vec![TableTexture::Grid];
+    config.drawer.texture_image = Some(PathBuf::from("texture.png"));
     config.agent.rl_augmentation = simoun_sac::RlAugmentation::Shift;
     config.agent.target_augmentations = 2;
     config.agent.q_augmentations = 2;

@@ -8,6 +8,7 @@ pub mod code_version;
 pub mod config;
 pub mod embedding_analysis;
 pub mod episode_means;
+pub mod eval_setting;
 pub mod eval_video;
 pub mod evaluation;
 pub mod logs;

@@ -26,18 +26,21 @@ pub const TRAIN_STAT_TAGS: [&str; 8] = [
 ];
 /// Header of `eval.csv`: the return, then the driving task's Table 2 measures (means over
 /// the episodes; empty for tasks without them), whose names [`EVAL_MEASURES`] lists, then
-/// the DMControl-GB setting the episodes ran in (`train` unless `eval_modes` says more;
-/// empty in rows of logs begun before the column).
-pub const EVAL_HEADER: &str =
-    "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct,mode";
+/// the setting the episodes ran in (a DMControl-GB mode, `train` unless `eval_modes` says
+/// more, or a DrawerWorld texture; empty in rows of logs begun before the column), then
+/// the measures added since, [`EVAL_LATE_MEASURES`] (DrawerWorld's success rate).
+pub const EVAL_HEADER: &str = "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct,mode,success_pct";
 /// Whether a cell of a text column holds a valid value.
 type CellCheck = fn(&str) -> bool;
 /// Columns of the logs that hold names, not numbers, each with its check of a cell.
 const TEXT_COLUMNS: [(&str, CellCheck); 1] = [("mode", |cell| {
-    simoun_envs::DistractionMode::from_name(cell).is_some()
+    crate::eval_setting::EvalSetting::from_name(cell).is_some()
 })];
 /// The episode measures `eval.csv` logs after its first four columns, in its order.
 pub const EVAL_MEASURES: [&str; 4] = ["distance_m", "crash_intensity", "steer_pct", "brake_pct"];
+/// The episode measures `eval.csv` logs after `mode` (added later, so at the end: older
+/// logs widen with empty cells): the percentage of successful episodes (DrawerWorld).
+pub const EVAL_LATE_MEASURES: [&str; 1] = ["success_pct"];
 
 /// A log that cannot be continued: which file, which line, what is wrong.
 #[derive(Debug, thiserror::Error)]
@@ -254,7 +257,9 @@ mod tests {
     fn eval_measures_name_the_csv_columns() {
         let columns: Vec<&str> = EVAL_HEADER.split(',').skip(4).take(4).collect();
         assert_eq!(columns, EVAL_MEASURES);
-        assert_eq!(EVAL_HEADER.split(',').next_back(), Some("mode"));
+        let tail: Vec<&str> = EVAL_HEADER.split(',').skip(8).collect();
+        assert_eq!(tail[0], "mode");
+        assert_eq!(tail[1..], EVAL_LATE_MEASURES);
     }
 
     #[test]
@@ -266,7 +271,7 @@ mod tests {
         std::fs::write(
             &path,
             format!(
-                "{EVAL_HEADER}\n0,1.0,0.0,2,,,,,train\n0,0.5,0.0,2,,,,,video-hard\n10,2.0,0.0,2,,,,,train\n"
+                "{EVAL_HEADER}\n0,1.0,0.0,2,,,,,train,\n0,0.5,0.0,2,,,,,video-hard,\n10,2.0,0.0,2,,,,,train,\n"
             ),
         )
         .unwrap();
@@ -276,20 +281,42 @@ mod tests {
         };
         CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        assert!(text.ends_with(",video-hard\n"), "{text}");
+        assert!(text.ends_with(",video-hard,\n"), "{text}");
         assert_eq!(text.lines().count(), 3);
-        // A file begun before the mode column: rows gain an empty mode.
-        let old = EVAL_HEADER.rsplit_once(',').unwrap().0;
-        std::fs::write(&path, format!("{old}\n0,1.0,0.0,2,,,,\n")).unwrap();
         let keep = KeepRows {
             below_step: 10,
             count: 1,
         };
+        // A file begun before the mode column: rows gain an empty mode and success rate.
+        let before_mode = "env_step,mean_return,std_return,episodes,distance_m,crash_intensity,steer_pct,brake_pct";
+        // One begun before the success rate: rows gain an empty success rate.
+        let before_success = format!("{before_mode},mode");
+        for (old, row, widened) in [
+            (before_mode, "0,1.0,0.0,2,,,,", "0,1.0,0.0,2,,,,,,"),
+            (
+                before_success.as_str(),
+                "0,1.0,0.0,2,,,,,train",
+                "0,1.0,0.0,2,,,,,train,",
+            ),
+        ] {
+            std::fs::write(&path, format!("{old}\n{row}\n")).unwrap();
+            CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert_eq!(text, format!("{EVAL_HEADER}\n{widened}\n"));
+        }
+        // Texture names are settings too.
+        std::fs::write(
+            &path,
+            format!("{EVAL_HEADER}\n0,1.0,0.0,1,,,,,fabric,100.0\n"),
+        )
+        .unwrap();
         CsvLog::open(&path, EVAL_HEADER, Some(keep)).unwrap();
-        let text = std::fs::read_to_string(&path).unwrap();
-        assert_eq!(text, format!("{EVAL_HEADER}\n0,1.0,0.0,2,,,,,\n"));
         // A name in a numeric column, or an unknown mode, is damage.
-        for row in ["0,train,0.0,2,,,,,train", "0,1.0,0.0,2,,,,,tbain"] {
+        for row in [
+            "0,train,0.0,2,,,,,train,",
+            "0,1.0,0.0,2,,,,,tbain,",
+            "0,1.0,0.0,2,,,,,grid,all",
+        ] {
             std::fs::write(&path, format!("{EVAL_HEADER}\n{row}\n")).unwrap();
             assert!(
                 CsvLog::open(&path, EVAL_HEADER, Some(keep)).is_err(),

@@ -7,7 +7,7 @@
 use crate::config::{ConfigError, TrainConfig};
 
 /// The presets: task name and file contents.
-const PRESETS: [(&str, &str); 7] = [
+const PRESETS: [(&str, &str); 9] = [
     (
         "cartpole-swingup",
         include_str!("../../../configs/tasks/cartpole-swingup.toml"),
@@ -35,6 +35,14 @@ const PRESETS: [(&str, &str); 7] = [
     (
         "driving",
         include_str!("../../../configs/tasks/driving.toml"),
+    ),
+    (
+        "drawer-open",
+        include_str!("../../../configs/tasks/drawer-open.toml"),
+    ),
+    (
+        "drawer-close",
+        include_str!("../../../configs/tasks/drawer-close.toml"),
     ),
 ];
 

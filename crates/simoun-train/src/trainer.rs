@@ -3,9 +3,11 @@
 use crate::checkpoint::{self, CHECKPOINT_VERSION, TrainState};
 use crate::config::{NonFinitePolicy, ObservationMode, TrainConfig};
 use crate::episode_means::EpisodeMeans;
+use crate::eval_setting::EvalSetting;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
 use crate::logs::{
-    CsvLog, EVAL_HEADER, EVAL_MEASURES, KeepRows, TRAIN_HEADER, TRAIN_STAT_TAGS, cell,
+    CsvLog, EVAL_HEADER, EVAL_LATE_MEASURES, EVAL_MEASURES, KeepRows, TRAIN_HEADER,
+    TRAIN_STAT_TAGS, cell,
 };
 use crate::progress::Progress;
 use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
@@ -14,7 +16,7 @@ use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
-use simoun_envs::gym::DrivingEnv;
+use simoun_envs::gym::{DrawerConfig, DrawerEnv, DrivingEnv};
 use simoun_envs::video::{default_standin_dir, ensure_standin_set};
 use simoun_envs::wrappers::{ActionRepeat, FrameStack, VideoBackground, Weather, clip_paths};
 use simoun_envs::{DistractionMode, Env, Observation};
@@ -68,15 +70,32 @@ pub fn available_backends() -> Vec<&'static str> {
 }
 
 /// The environment a config describes: the task, action repeat and, for pixels, a stack
-/// of `k` frames, in the training setting of `distraction.mode`.
+/// of `k` frames, in its training setting (`distraction.mode`, or `drawer.texture`).
 pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
-    make_env_in(config, config.distraction.mode)
+    make_env_in(config, config.training_setting())
 }
 
-/// The environment of `config` in DMControl-GB's setting `mode` (an evaluation mode).
-pub fn make_env_in(config: &TrainConfig, mode: DistractionMode) -> Result<Box<dyn Env>> {
+/// The environment of `config` in `setting`: a DMControl-GB mode of a DMControl task, or
+/// a table texture of a DrawerWorld task (an evaluation setting).
+pub fn make_env_in(config: &TrainConfig, setting: impl Into<EvalSetting>) -> Result<Box<dyn Env>> {
+    let setting = setting.into();
+    let mode = match setting {
+        EvalSetting::Distraction(mode) => mode,
+        EvalSetting::Texture(_) => DistractionMode::Train,
+    };
     let base: Box<dyn Env> = if config.is_driving() {
         Box::new(DrivingEnv::new(config.driving.clone())?)
+    } else if config.is_drawer() {
+        let drawer = match setting {
+            // The training texture keeps a user's image; another texture replaces it.
+            EvalSetting::Texture(t) if t != config.drawer.texture => DrawerConfig {
+                texture: t,
+                texture_image: None,
+                ..config.drawer.clone()
+            },
+            _ => config.drawer.clone(),
+        };
+        Box::new(DrawerEnv::new(&config.task, &drawer)?)
     } else {
         let mut dmc = DmcConfig::pixels(&config.task);
         dmc.render_size = config.render_size;
@@ -128,12 +147,12 @@ fn videos_root(config: &TrainConfig) -> Result<PathBuf> {
     Ok(dir)
 }
 
-/// The evaluation envs of `config`, one per evaluation mode.
-fn eval_envs(config: &TrainConfig) -> Result<Vec<(DistractionMode, Box<dyn Env>)>> {
+/// The evaluation envs of `config`, one per evaluation setting.
+fn eval_envs(config: &TrainConfig) -> Result<Vec<(EvalSetting, Box<dyn Env>)>> {
     config
-        .evaluation_modes()
+        .evaluation_settings()
         .into_iter()
-        .map(|mode| Ok((mode, make_env_in(config, mode)?)))
+        .map(|setting| Ok((setting, make_env_in(config, setting)?)))
         .collect()
 }
 
@@ -163,8 +182,8 @@ pub struct Trainer {
     config: TrainConfig,
     run_dir: PathBuf,
     env: Box<dyn Env>,
-    /// One env per evaluation mode, in `eval.csv`'s order.
-    eval_envs: Vec<(DistractionMode, Box<dyn Env>)>,
+    /// One env per evaluation setting, in `eval.csv`'s order.
+    eval_envs: Vec<(EvalSetting, Box<dyn Env>)>,
     agent: Agent,
     replay: Replay,
     rng: TrainRng,
@@ -352,7 +371,7 @@ impl Trainer {
                 Some(KeepRows {
                     below_step: state.next_eval,
                     count: state.next_eval / config.eval_every
-                        * config.evaluation_modes().len() as u64,
+                        * config.evaluation_settings().len() as u64,
                 }),
             )?,
             // TensorBoard drops the killed process's events from the same step on.
@@ -728,31 +747,39 @@ impl Trainer {
                 format!("{std:.4}"),
                 n.to_string(),
             ];
-            row.extend(EVAL_MEASURES.iter().map(|name| {
+            let measure = |name: &str| {
                 outcome
                     .mean_measure(name)
                     .map(|v| format!("{v:.4}"))
                     .unwrap_or_default()
-            }));
+            };
+            row.extend(EVAL_MEASURES.iter().map(|name| measure(name)));
             row.push(mode.name().to_string());
+            row.extend(EVAL_LATE_MEASURES.iter().map(|name| measure(name)));
             self.eval_log.row(&row)?;
             let tag = |what: &str| match m {
                 0 => format!("eval/{what}"),
                 _ => format!("eval/{mode}/{what}"),
             };
-            self.events.scalars(
-                self.env_step,
-                &[
-                    (tag("mean_return").as_str(), mean as f32),
-                    (tag("std_return").as_str(), std as f32),
-                ],
-            )?;
+            let success = outcome.mean_measure("success_pct");
+            let mut scalars = vec![
+                (tag("mean_return"), mean as f32),
+                (tag("std_return"), std as f32),
+            ];
+            if let Some(pct) = success {
+                scalars.push((tag("success_pct"), pct as f32));
+            }
+            let scalars: Vec<(&str, f32)> = scalars.iter().map(|(t, v)| (t.as_str(), *v)).collect();
+            self.events.scalars(self.env_step, &scalars)?;
             let label = match self.eval_envs.len() {
                 1 => String::new(),
                 _ => format!(" ({mode})"),
             };
+            let success = success
+                .map(|pct| format!(", success {pct:.0}%"))
+                .unwrap_or_default();
             self.say(&format!(
-                "  eval at env step {}{label}: {mean:.1} +- {std:.1} over {n} episodes",
+                "  eval at env step {}{label}: {mean:.1} +- {std:.1} over {n} episodes{success}",
                 self.env_step
             ));
         }

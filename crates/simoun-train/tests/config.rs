@@ -34,7 +34,11 @@ fn defaults_follow_table_a2() {
 #[test]
 fn every_preset_file_is_table_a2_and_valid() {
     let tasks = simoun_train::presets::preset_tasks();
-    assert_eq!(tasks.len(), 7, "six DMControl tasks and driving");
+    assert_eq!(
+        tasks.len(),
+        9,
+        "six DMControl tasks, driving and two DrawerWorld tasks"
+    );
     for task in tasks {
         let preset = TrainConfig::for_task(task).unwrap();
         assert_eq!(preset, TrainConfig::table_a2(task).unwrap(), "{task}");

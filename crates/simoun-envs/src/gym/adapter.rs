@@ -1,6 +1,6 @@
 //! [`GymEnv`]: one gymnasium environment behind the crate's [`Env`] trait.
 
-use super::python::{bridge, python_error};
+use super::python::{bridge, load_embedded, python_error};
 use crate::{ActionSpec, Env, EnvError, EnvSpec, Observation, ObservationKind, Outcome, Pixels};
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -91,6 +91,9 @@ impl GymEnv {
         }
         Python::attach(|py| {
             let b = bridge(py)?;
+            load_embedded(py, &config.imports).map_err(|e| {
+                python_error(py, e, &config.name, "loading simoun's Python modules")
+            })?;
             let made = b
                 .call_method1(
                     "make",
@@ -161,6 +164,19 @@ impl GymEnv {
     /// Steps taken in the current episode.
     pub fn episode_steps(&self) -> usize {
         self.steps
+    }
+
+    /// The last observation gymnasium returned, flattened to numbers: the state vector of
+    /// envs whose frames come from `render()` (what scripted controllers read).
+    pub fn observation_values(&self) -> Result<Vec<f64>, EnvError> {
+        let Some(obs) = &self.last_obs else {
+            return Err(EnvError::NeedsReset {
+                task: self.config.name.clone(),
+            });
+        };
+        self.with_python("reading the observation vector", |_, b| {
+            b.call_method1("values", (obs,))?.extract()
+        })
     }
 
     /// Runs `f` on the Python environment and the bridge module (for task presets that

@@ -16,6 +16,8 @@ def setup(site_dirs):
     # SDL's `dummy` driver gives all-black frames; `offscreen` renders for real.
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    # MuJoCo-based gymnasium envs (Meta-World) render headless through EGL.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     import numpy  # noqa: F401  (rust-numpy needs it importable)
 
 
@@ -91,6 +93,18 @@ def driving_state(env):
         float(v.position[0]),
         float(v.position[1]),
     ]
+
+
+def values(obs):
+    """A vector observation as a list of floats."""
+    import numpy as np
+
+    return [float(x) for x in np.ravel(obs)]
+
+
+def episode_success(env):
+    """Whether the task's goal was reached in this episode (DrawerWorld's wrapper keeps it)."""
+    return bool(env.get_wrapper_attr("episode_success"))
 
 
 def close(env):

@@ -14,6 +14,11 @@ pub const VENV_VAR: &str = "SIMOUN_PYTHON_VENV";
 
 static BRIDGE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 
+/// Python modules shipped inside this crate, by import name: loaded (and so registered in
+/// `sys.modules`) the first time a [`GymConfig`](super::GymConfig) imports them.
+const EMBEDDED_MODULES: [(&str, &str); 1] =
+    [("simoun_drawer_world", include_str!("drawer_world.py"))];
+
 /// The venv directories to add: `$SIMOUN_PYTHON_VENV`, else the project's `.venv`.
 fn site_dirs() -> Vec<String> {
     let Some(venv) = std::env::var_os(VENV_VAR)
@@ -41,6 +46,21 @@ pub fn bridge(py: Python<'_>) -> Result<&Bound<'_, PyModule>, EnvError> {
         })
         .map(|m| m.bind(py))
         .map_err(|e| python_error(py, e, "gym", "starting the Python bridge"))
+}
+
+/// Loads the embedded modules among `imports` that are not loaded yet.
+pub fn load_embedded(py: Python<'_>, imports: &[String]) -> PyResult<()> {
+    let modules = py.import("sys")?.getattr("modules")?;
+    for (name, code) in EMBEDDED_MODULES {
+        if !imports.iter().any(|i| i == name) || modules.contains(name)? {
+            continue;
+        }
+        let code = CString::new(code).expect("no NUL in an embedded module");
+        let file = CString::new(format!("{name}.py")).expect("no NUL in a module name");
+        let module = CString::new(name).expect("no NUL in a module name");
+        PyModule::from_code(py, &code, &file, &module)?;
+    }
+    Ok(())
 }
 
 /// A Python exception as an [`EnvError`], with its traceback text and a hint where one is

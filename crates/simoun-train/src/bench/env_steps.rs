@@ -1,13 +1,15 @@
 //! Pixel environment steps per second: ours against the same environment stepped from
-//! plain Python (dm_control for the DMControl tasks, highway-env for `driving`), same
-//! action repeat, frames and work per step, in one run.
+//! plain Python (dm_control for the DMControl tasks, highway-env for `driving`, Meta-World
+//! for the drawer tasks), same action repeat, frames and work per step, in one run.
 
 use super::median;
 use anyhow::{Context, Result, bail};
 use simoun_envs::Env;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, task_info};
 use simoun_envs::gym::driving::DRIVING;
-use simoun_envs::gym::{DrivingConfig, DrivingEnv};
+use simoun_envs::gym::{
+    DrawerConfig, DrawerEnv, DrawerRender, DrivingConfig, DrivingEnv, is_drawer_task,
+};
 use simoun_envs::wrappers::ActionRepeat;
 use std::path::PathBuf;
 use std::process::Command;
@@ -34,6 +36,9 @@ pub struct EnvBenchArgs {
 pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
     if args.task == DRIVING {
         return bench_driving(args);
+    }
+    if is_drawer_task(&args.task) {
+        return bench_drawer(args);
     }
     let info = task_info(&args.task)?;
     let repeat = args.action_repeat.unwrap_or(info.default_action_repeat);
@@ -150,6 +155,59 @@ fn bench_driving(args: &EnvBenchArgs) -> Result<()> {
     println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
     println!("  {:<22} {:>12.1}", "highway-env (Python)", theirs);
     println!("  {:<22} {:>12.2}x", "ratio simoun/Python", ours / theirs);
+    Ok(())
+}
+
+/// A DrawerWorld task: ours (Rust stepping Meta-World through the bridge) against the same
+/// env, texture and camera stepped from plain Python, in both render qualities.
+fn bench_drawer(args: &EnvBenchArgs) -> Result<()> {
+    let repeat = args.action_repeat.unwrap_or(2);
+    let script = args.root.join("bench/python/drawer_env_steps.py");
+    let mut rows = Vec::new();
+    for render in [DrawerRender::Metaworld, DrawerRender::Fast] {
+        let config = DrawerConfig {
+            render,
+            ..DrawerConfig::default()
+        };
+        let env = ActionRepeat::new(DrawerEnv::new(&args.task, &config)?, repeat)?;
+        let ours = steps_per_s(env, args.steps, args.repeats)?;
+        let kwargs = config.gym_config(&args.task).kwargs.to_string();
+        let theirs = python_steps_per_s(
+            args,
+            &script,
+            &[
+                kwargs,
+                repeat.to_string(),
+                args.steps.to_string(),
+                args.repeats.to_string(),
+            ],
+        )?;
+        rows.push((render, ours, theirs));
+    }
+    let config = DrawerConfig::default();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "bench env: {} (Meta-World, {} table, {} camera) | action repeat {repeat} | {}x{} RGB | {cores} cores | median of {}",
+        args.task,
+        config.texture.name(),
+        config.camera,
+        config.height,
+        config.width,
+        args.repeats
+    );
+    println!(
+        "  {:<12} {:>22} {:>22} {:>8}",
+        "render", "simoun (Rust) steps/s", "Meta-World (Python)", "ratio"
+    );
+    for (render, ours, theirs) in rows {
+        println!(
+            "  {:<12} {:>22.1} {:>22.1} {:>7.2}x",
+            render.name(),
+            ours,
+            theirs,
+            ours / theirs
+        );
+    }
     Ok(())
 }
 

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-/// Simoun (ICCV 2023) on DMControl and driving: train, evaluate, benchmark.
+/// Simoun (ICCV 2023) on DMControl, driving and DrawerWorld: train, evaluate, benchmark.
 #[derive(Parser, Debug)]
 #[command(name = "simoun", version, about)]
 struct Cli {
@@ -86,7 +86,7 @@ struct TrainArgs {
     #[arg(long, requires = "resume")]
     earlier_checkpoint: bool,
     /// Task name (cartpole-swingup, reacher-easy, cheetah-run, walker-walk, finger-spin,
-    /// ball-in-cup-catch, driving).
+    /// ball-in-cup-catch, driving, drawer-open, drawer-close).
     #[arg(long)]
     task: Option<String>,
     /// Pixels (Simoun) or state vectors (plain SAC); not with --config, whose file says.
@@ -160,7 +160,7 @@ struct AnalyzeArgs {
 enum BenchPart {
     /// Pixel env steps/s, ours vs dm_control (same task, repeat, frame size, quality).
     Env {
-        /// Task name (or driving).
+        /// Task name (a DMControl task, driving, drawer-open or drawer-close).
         #[arg(long, default_value = "cartpole-swingup")]
         task: String,
         /// Inner steps per agent step [default: the task's].
