@@ -2,18 +2,66 @@
 
 use crate::EnvError;
 
-/// A box of continuous actions; every task in this crate uses `[-1, 1]^dim`.
+/// Whether an action is a point in a box or a choice among options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ActionKind {
+    /// `dim` continuous values in `[low, high]` (the DMControl tasks, driving, DrawerWorld).
+    #[default]
+    Continuous,
+    /// One of `dim` choices, given as a vector of `dim` values in `[0, 1]` whose largest
+    /// entry picks (a one-hot vector; Atari).
+    Discrete,
+}
+
+/// The actions an environment takes: a box of continuous values (every continuous task
+/// in this crate uses `[-1, 1]^dim`) or a choice encoded one-hot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionSpec {
-    /// Number of action values.
+    /// Number of action values (the number of choices for a discrete action).
     pub dim: usize,
     /// Lower bound of each value.
     pub low: f32,
     /// Upper bound of each value.
     pub high: f32,
+    /// Continuous or discrete.
+    pub kind: ActionKind,
 }
 
 impl ActionSpec {
+    /// A box `[-1, 1]^dim`.
+    pub fn continuous(dim: usize) -> Self {
+        Self {
+            dim,
+            low: -1.0,
+            high: 1.0,
+            kind: ActionKind::Continuous,
+        }
+    }
+
+    /// A choice among `n`, one-hot in `[0, 1]^n`.
+    pub fn discrete(n: usize) -> Self {
+        Self {
+            dim: n,
+            low: 0.0,
+            high: 1.0,
+            kind: ActionKind::Discrete,
+        }
+    }
+
+    /// Whether actions are choices.
+    pub fn is_discrete(&self) -> bool {
+        self.kind == ActionKind::Discrete
+    }
+
+    /// The one-hot action of choice `index`.
+    pub fn one_hot(&self, index: usize) -> Vec<f32> {
+        let mut action = vec![0.0; self.dim];
+        if let Some(a) = action.get_mut(index) {
+            *a = 1.0;
+        }
+        action
+    }
+
     /// Checks length, NaN and bounds, naming the task in the error.
     pub fn validate(&self, task: &str, action: &[f32]) -> Result<(), EnvError> {
         if action.len() != self.dim {
@@ -147,7 +195,8 @@ pub struct Outcome {
     pub terminated: bool,
     /// The episode was cut by the time limit (bootstrapping continues).
     pub truncated: bool,
-    /// dm_control's discount of the step (1.0 except at a terminal state).
+    /// The discount of the step: 0 where bootstrapping stops (a terminal state; a lost life
+    /// in Atari training, where the game goes on), else 1.
     pub discount: f64,
 }
 
@@ -169,7 +218,7 @@ pub struct Step {
     pub terminated: bool,
     /// The episode was cut by the time limit (bootstrapping continues).
     pub truncated: bool,
-    /// dm_control's discount of the step (1.0 except at a terminal state).
+    /// The discount of the step (as [`Outcome::discount`]).
     pub discount: f64,
 }
 

@@ -28,5 +28,7 @@ mod distraction;
 #[cfg(all(feature = "dmc", feature = "video"))]
 pub use distraction::DistractionMode;
 
-pub use env::{ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step};
+pub use env::{
+    ActionKind, ActionSpec, Env, EnvSpec, Observation, ObservationKind, Outcome, Pixels, Step,
+};
 pub use error::EnvError;

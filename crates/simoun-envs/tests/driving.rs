@@ -184,6 +184,7 @@ fn gym(id: &str, imports: &[&str], kwargs: serde_json::Value) -> Result<GymEnv, 
         height: 84,
         width: 252,
         max_episode_steps: 0,
+        allow_blank_frames: false,
     })
 }
 

@@ -4,7 +4,7 @@
 //! residuals, the **appearance path** encodes each frame with one shared trunk. Between the
 //! conv trunks and the FC heads a [`interaction`] module lets the paths exchange structure;
 //! a [`fusion`] joins the two 50-d features into the state. [`Actor`] and [`TwinCritic`] are
-//! SAC's heads on that state.
+//! SAC's heads on that state; [`CategoricalActor`] and [`DiscreteTwinCritic`] discrete SAC's.
 //!
 //! [`single_path`] holds the encodings the paper compares the dual path with (stacked
 //! frames, individual frames, Flare's latent flow, either path alone), which the baseline
@@ -14,7 +14,9 @@
 //! backward on flex and ndarray, burn's ops elsewhere. This crate holds networks only.
 
 pub mod actor;
+pub mod categorical_actor;
 pub mod critic;
+pub mod discrete_critic;
 pub mod dual_path;
 pub mod fusion;
 pub mod head;
@@ -27,7 +29,9 @@ pub mod trunk;
 pub mod valid_conv;
 
 pub use actor::{Actor, ActorConfig, PolicySample};
+pub use categorical_actor::{CategoricalActor, CategoricalActorConfig, CategoricalSample};
 pub use critic::{TwinCritic, TwinCriticConfig};
+pub use discrete_critic::{DiscreteTwinCritic, DiscreteTwinCriticConfig};
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
 pub use fusion::{Fusion, FusionKind};
 pub use head::{FeatureHead, FeatureHeadConfig};

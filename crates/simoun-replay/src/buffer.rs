@@ -147,6 +147,29 @@ impl<T: Copy + Default> ReplayBuffer<T> {
         terminated: bool,
         next_frame: &[T],
     ) -> Result<(), ReplayError> {
+        self.record(action, reward, terminated, terminated, next_frame)
+    }
+
+    /// Records a step after which bootstrapping stops but the episode goes on (a lost life
+    /// in Atari training): the transition's `not_done` is 0, and the next observation
+    /// stacks still reach back into the frames before it, as the agent saw them.
+    pub fn push_without_bootstrap(
+        &mut self,
+        action: &[f32],
+        reward: f32,
+        next_frame: &[T],
+    ) -> Result<(), ReplayError> {
+        self.record(action, reward, true, false, next_frame)
+    }
+
+    fn record(
+        &mut self,
+        action: &[f32],
+        reward: f32,
+        terminal: bool,
+        closes: bool,
+        next_frame: &[T],
+    ) -> Result<(), ReplayError> {
         if !self.open {
             return Err(ReplayError::NoEpisode);
         }
@@ -162,11 +185,11 @@ impl<T: Copy + Default> ReplayBuffer<T> {
         let a = self.config.action_dim;
         self.actions[last * a..(last + 1) * a].copy_from_slice(action);
         self.rewards[last] = reward;
-        self.flags[last] = HAS_TRANSITION | if terminated { TERMINAL } else { 0 };
+        self.flags[last] = HAS_TRANSITION | if terminal { TERMINAL } else { 0 };
         self.transitions += 1;
         let step = self.step_in_episode[last].saturating_add(1);
         self.add_frame(next_frame, step);
-        self.open = !terminated;
+        self.open = !closes;
         Ok(())
     }
 

@@ -307,3 +307,28 @@ fn damaged_files_are_reported_never_loaded() {
     assert!(ReplayBuffer::<f32>::load(&path, Some(&config)).is_ok());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_step_without_bootstrap_zeroes_not_done_and_keeps_the_episode_going() {
+    let config = ReplayConfig {
+        capacity: 100,
+        frame_len: 3,
+        stack: 3,
+        action_dim: 2,
+    };
+    let mut buffer = ReplayBuffer::new(config).unwrap();
+    buffer.start_episode(&frame(0, 0)).unwrap();
+    buffer.push(&[0.0, 0.0], 1.0, false, &frame(0, 1)).unwrap();
+    // A lost life: bootstrapping stops, the game goes on.
+    buffer
+        .push_without_bootstrap(&[0.0, 1.0], 2.0, &frame(0, 2))
+        .unwrap();
+    buffer.push(&[0.0, 2.0], 3.0, false, &frame(0, 3)).unwrap();
+    let cut = buffer.get(1).unwrap();
+    assert_eq!((cut.reward[0], cut.not_done[0]), (2.0, 0.0));
+    let after = buffer.get(2).unwrap();
+    assert_eq!((after.reward[0], after.not_done[0]), (3.0, 1.0));
+    // The stack after the cut reaches back across it: frames 0, 1, 2.
+    check_stack(&after.obs, 3, 0, 2);
+    check_stack(&after.next_obs, 3, 0, 3);
+}

@@ -149,6 +149,10 @@ pub struct AgentConfig {
     pub alpha_beta1: f32,
     /// Initial alpha.
     pub init_temperature: f64,
+    /// Discrete actions only (Atari): the temperature's target entropy as a fraction of
+    /// the uniform policy's `ln |A|` (Christodoulou 2019: 0.98).
+    #[serde(default = "default_discrete_target_entropy_ratio")]
+    pub discrete_target_entropy_ratio: f64,
     /// Actor and alpha update every this many updates.
     pub actor_update_every: u64,
     /// Target networks update every this many updates.
@@ -213,6 +217,7 @@ impl AgentConfig {
             adam_beta1: 0.9,
             alpha_beta1: 0.5,
             init_temperature: 0.1,
+            discrete_target_entropy_ratio: default_discrete_target_entropy_ratio(),
             actor_update_every: 2,
             target_update_every: 2,
             critic_tau: 0.01,
@@ -249,6 +254,10 @@ impl AgentConfig {
             ..Self::simoun_dmc(3, 84)
         }
     }
+}
+
+fn default_discrete_target_entropy_ratio() -> f64 {
+    0.98
 }
 
 fn is_default<T: Default + PartialEq>(value: &T) -> bool {
@@ -296,6 +305,13 @@ impl AgentConfig {
         };
         if !(0.0..=1.0).contains(&self.discount) {
             return err("discount", "must be in [0, 1]");
+        }
+        let ratio = self.discrete_target_entropy_ratio;
+        if !(ratio > 0.0 && ratio <= 1.0) {
+            return err(
+                "discrete_target_entropy_ratio",
+                "must be in (0, 1]: a fraction of the uniform policy's entropy",
+            );
         }
         for (field, v) in [
             ("critic_tau", self.critic_tau),

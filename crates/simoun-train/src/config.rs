@@ -6,7 +6,10 @@ use serde::{Deserialize, Serialize};
 use simoun_envs::DistractionMode;
 use simoun_envs::dmc::{RenderQuality, task_info};
 use simoun_envs::gym::driving::DRIVING;
-use simoun_envs::gym::{DRAWER_TASKS, DrawerConfig, DrivingConfig, TableTexture, is_drawer_task};
+use simoun_envs::gym::{
+    AtariConfig, DRAWER_TASKS, DrawerConfig, DrivingConfig, TableTexture, is_atari_task,
+    is_drawer_task,
+};
 use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
 use std::path::{Path, PathBuf};
@@ -76,6 +79,9 @@ pub struct TrainConfig {
     /// `drawer-close`).
     #[serde(default)]
     pub drawer: DrawerConfig,
+    /// The Atari-100k settings (used when `task` is `atari-GAME`).
+    #[serde(default)]
+    pub atari: AtariConfig,
     /// The table textures each evaluation of a DrawerWorld task runs its episodes on, one
     /// `eval.csv` row per texture and evaluation (Table A5: `["grid", "fabric"]`); empty:
     /// the training texture only.
@@ -109,6 +115,10 @@ pub struct TrainConfig {
     pub eval_every: u64,
     /// Episodes per evaluation (mean action).
     pub eval_episodes: usize,
+    /// The probability that an evaluation step takes a uniformly random action instead
+    /// of the deterministic one (Atari's epsilon-greedy evaluation; 0 elsewhere).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub eval_epsilon: f64,
     /// Save each evaluation's first episode as `videos/eval-ENVSTEP.gif` (pixel runs).
     #[serde(default)]
     pub eval_video: bool,
@@ -165,6 +175,10 @@ pub enum ConfigError {
     },
 }
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl TrainConfig {
     /// The settings evaluations run in, in `eval.csv`'s order: `eval_textures` for a
     /// DrawerWorld task, else `eval_modes`, or the training setting alone.
@@ -206,6 +220,7 @@ impl TrainConfig {
             render_quality: RenderQuality::Dmc,
             driving: DrivingConfig::default(),
             drawer: DrawerConfig::default(),
+            atari: AtariConfig::default(),
             eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
@@ -218,6 +233,7 @@ impl TrainConfig {
             batch_size: 128,
             eval_every: 20_000,
             eval_episodes: 20,
+            eval_epsilon: 0.0,
             eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
@@ -251,6 +267,7 @@ impl TrainConfig {
             render_quality: RenderQuality::Dmc,
             driving,
             drawer: DrawerConfig::default(),
+            atari: AtariConfig::default(),
             eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
@@ -263,6 +280,7 @@ impl TrainConfig {
             batch_size: 128,
             eval_every: 20_000,
             eval_episodes: 20,
+            eval_epsilon: 0.0,
             eval_video: true,
             checkpoint_every: 20_000,
             backend: "flex".into(),
@@ -313,10 +331,58 @@ impl TrainConfig {
         })
     }
 
+    /// **[R]** Atari-100k (Table A6; Table A2 has no Atari column): the protocol's env
+    /// (docs/envs.md), a stack of 4 grey frames repeated to RGB, 100,000 agent steps
+    /// (400,000 frames: the frame skip is the env's, so `action_repeat = 1` and env steps
+    /// count agent steps), 1,600 random steps first, replay 100,000, batch 32 (CURL's and
+    /// DrQ's Atari settings), one evaluation at the start and one at the end over 100
+    /// episodes with epsilon-greedy 0.05 (Mnih et al. 2015), no GIFs. The agent is
+    /// discrete SAC with the Simoun encoder, losses and curiosity, Table A2's DMControl
+    /// learning rates.
+    pub fn atari(task: &str) -> Result<Self, ConfigError> {
+        if !is_atari_task(task) {
+            return Err(ConfigError::Invalid {
+                key: "task".into(),
+                reason: format!(
+                    "`{task}` is not an Atari task: expected atari-GAME (atari-breakout, \
+                     atari-hero, atari-ms-pacman, ...)"
+                ),
+            });
+        }
+        let atari = AtariConfig::default();
+        let mut agent = AgentConfig::simoun_dmc(4, atari.screen_size);
+        if let Some(e) = &mut agent.encoder {
+            e.height = atari.screen_size;
+            e.width = atari.screen_size;
+        }
+        Ok(Self {
+            task: task.into(),
+            render_size: atari.screen_size,
+            frame_size: atari.screen_size,
+            atari,
+            action_repeat: 1,
+            total_env_steps: 100_000,
+            init_env_steps: 1600,
+            replay_capacity: 100_000,
+            batch_size: 32,
+            eval_every: 100_000,
+            eval_episodes: 100,
+            eval_epsilon: 0.05,
+            eval_video: false,
+            checkpoint_every: 10_000,
+            agent,
+            ..Self::dmc("cartpole-swingup")?
+        })
+    }
+
     /// The preset of `task`: its file under `configs/tasks/` (Table A2; the same values
-    /// as [`Self::driving`], [`Self::drawer`] and [`Self::dmc`], which a test checks).
+    /// as [`Self::driving`], [`Self::drawer`], [`Self::atari`] and [`Self::dmc`], which a
+    /// test checks). An Atari game without a file gets [`Self::atari`].
     pub fn for_task(task: &str) -> Result<Self, ConfigError> {
-        crate::presets::preset(task)
+        match crate::presets::preset(task) {
+            Err(_) if is_atari_task(task) => Self::atari(task),
+            found => found,
+        }
     }
 
     /// Table A2's settings for `task` as code: [`Self::driving`], [`Self::drawer`] or
@@ -326,6 +392,8 @@ impl TrainConfig {
             Ok(Self::driving())
         } else if is_drawer_task(task) {
             Self::drawer(task)
+        } else if is_atari_task(task) {
+            Self::atari(task)
         } else {
             Self::dmc(task)
         }
@@ -341,9 +409,14 @@ impl TrainConfig {
         is_drawer_task(&self.task)
     }
 
+    /// Whether this is an Atari game.
+    pub fn is_atari(&self) -> bool {
+        is_atari_task(&self.task)
+    }
+
     /// Whether the task runs through the gymnasium bridge (pixels only, no DMC scene).
     fn is_gym_task(&self) -> bool {
-        self.is_driving() || self.is_drawer()
+        self.is_driving() || self.is_drawer() || self.is_atari()
     }
 
     /// Plain SAC on `task`'s state vectors, with the same SAC settings.
@@ -445,6 +518,8 @@ impl TrainConfig {
             [self.driving.height, self.driving.width]
         } else if self.is_drawer() {
             [self.drawer.height, self.drawer.width]
+        } else if self.is_atari() {
+            [self.atari.screen_size, self.atari.screen_size]
         } else {
             [self.frame_size, self.frame_size]
         }
@@ -461,7 +536,10 @@ impl TrainConfig {
         if !self.is_gym_task() {
             task_info(&self.task).map_err(|e| ConfigError::Invalid {
                 key: "task".into(),
-                reason: format!("{e}, {DRIVING}, {}", DRAWER_TASKS.join(", ")),
+                reason: format!(
+                    "{e}, {DRIVING}, {}, atari-GAME (atari-breakout, atari-hero, ...)",
+                    DRAWER_TASKS.join(", ")
+                ),
             })?;
         }
         if self.observation == ObservationMode::State && self.is_gym_task() {
@@ -475,6 +553,13 @@ impl TrainConfig {
             key: "drawer".into(),
             reason: e.to_string(),
         })?;
+        self.atari.validate().map_err(|e| ConfigError::Invalid {
+            key: "atari".into(),
+            reason: e.to_string(),
+        })?;
+        if !(0.0..=1.0).contains(&self.eval_epsilon) {
+            return bad("eval_epsilon", "is a probability: 0 to 1");
+        }
         if !self.is_drawer() && !self.eval_textures.is_empty() {
             return bad(
                 "eval_textures",
@@ -688,6 +773,7 @@ fn key_template() -> toml::Value {
     config.eval_modes = vec![DistractionMode::Train];
     config.eval_textures = vec![TableTexture::Grid];
     config.drawer.texture_image = Some(PathBuf::from("texture.png"));
+    config.eval_epsilon = 0.05;
     config.agent.rl_augmentation = simoun_sac::RlAugmentation::Shift;
     config.agent.target_augmentations = 2;
     config.agent.q_augmentations = 2;

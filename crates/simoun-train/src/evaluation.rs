@@ -6,6 +6,8 @@ use crate::eval_video::EvalVideo;
 use crate::trainer::Trainer;
 use anyhow::{Context, Result, bail};
 use burn::tensor::Tensor;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 use simoun_envs::{Env, Observation};
 use simoun_sac::Agent;
 use std::path::Path;
@@ -73,17 +75,21 @@ pub fn obs_tensor(agent: &Agent, obs: &Observation) -> Tensor<5> {
     }
 }
 
-/// Runs one episode per seed with the mean action; the first episode's frames go to
+/// Runs one episode per seed with the mean action (a uniformly random one with
+/// probability `epsilon`, drawn from the episode's seed); the first episode's frames go to
 /// `video` as a GIF when given.
 pub fn run_episodes(
     env: &mut dyn Env,
     agent: &Agent,
     seeds: impl IntoIterator<Item = u64>,
+    epsilon: f64,
     video: Option<&Path>,
 ) -> Result<EvalOutcome> {
     let mut returns = Vec::new();
     let mut measures = Vec::new();
+    let spec = env.spec().action.clone();
     for (i, seed) in seeds.into_iter().enumerate() {
+        let mut explore = StdRng::seed_from_u64(seed ^ 0x00e9_5110_9e3d_u64);
         let mut obs = env.reset(Some(seed))?;
         let mut frames = (i == 0 && video.is_some()).then(EvalVideo::default);
         let mut ret = 0.0;
@@ -91,7 +97,17 @@ pub fn run_episodes(
             if let (Some(f), Some(p)) = (frames.as_mut(), obs.pixels()) {
                 f.push(p);
             }
-            let action = agent.act(obs_tensor(agent, &obs), true);
+            let action = if epsilon > 0.0 && explore.random::<f64>() < epsilon {
+                if spec.is_discrete() {
+                    spec.one_hot(explore.random_range(0..spec.dim))
+                } else {
+                    (0..spec.dim)
+                        .map(|_| explore.random_range(spec.low..=spec.high))
+                        .collect()
+                }
+            } else {
+                agent.act(obs_tensor(agent, &obs), true)
+            };
             let step = env.step(&action)?;
             ret += step.reward;
             obs = step.observation;
@@ -136,11 +152,15 @@ pub fn evaluate_checkpoint(
         Some(step) => state_at(run_dir, step)?,
         None => last_state(run_dir)?,
     };
-    let (mut env, mut agent, _) = Trainer::env_and_agent(&state.config)?;
+    // The training setting's evaluation env (Atari's: whole games, raw scores).
+    let config = &state.config;
+    let mut env = crate::trainer::make_env_in(config, config.training_setting())?;
+    let device = crate::trainer::device(&config.backend)?;
+    let mut agent = Trainer::new_agent(config, env.as_ref(), &device)?;
     agent.restore(&state.agent)?;
-    let seeds = (0..episodes).map(|i| evaluation_seed(state.config.seed, state.env_step, i));
+    let seeds = (0..episodes).map(|i| evaluation_seed(config.seed, state.env_step, i));
     Ok((
-        run_episodes(env.as_mut(), &agent, seeds, None)?,
+        run_episodes(env.as_mut(), &agent, seeds, config.eval_epsilon, None)?,
         state.env_step,
     ))
 }

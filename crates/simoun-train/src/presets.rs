@@ -7,7 +7,7 @@
 use crate::config::{ConfigError, TrainConfig};
 
 /// The presets: task name and file contents.
-const PRESETS: [(&str, &str); 9] = [
+const PRESETS: [(&str, &str); 11] = [
     (
         "cartpole-swingup",
         include_str!("../../../configs/tasks/cartpole-swingup.toml"),
@@ -43,6 +43,14 @@ const PRESETS: [(&str, &str); 9] = [
     (
         "drawer-close",
         include_str!("../../../configs/tasks/drawer-close.toml"),
+    ),
+    (
+        "atari-breakout",
+        include_str!("../../../configs/tasks/atari-breakout.toml"),
+    ),
+    (
+        "atari-hero",
+        include_str!("../../../configs/tasks/atari-hero.toml"),
     ),
 ];
 

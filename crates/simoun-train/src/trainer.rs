@@ -16,10 +16,10 @@ use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
-use simoun_envs::gym::{DrawerConfig, DrawerEnv, DrivingEnv};
+use simoun_envs::gym::{AtariEnv, AtariRole, DrawerConfig, DrawerEnv, DrivingEnv};
 use simoun_envs::video::{default_standin_dir, ensure_standin_set};
 use simoun_envs::wrappers::{ActionRepeat, FrameStack, VideoBackground, Weather, clip_paths};
-use simoun_envs::{DistractionMode, Env, Observation};
+use simoun_envs::{DistractionMode, Env, Observation, Step};
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
@@ -72,19 +72,24 @@ pub fn available_backends() -> Vec<&'static str> {
 /// The environment a config describes: the task, action repeat and, for pixels, a stack
 /// of `k` frames, in its training setting (`distraction.mode`, or `drawer.texture`).
 pub fn make_env(config: &TrainConfig) -> Result<Box<dyn Env>> {
-    make_env_in(config, config.training_setting())
+    build_env(config, config.training_setting(), AtariRole::Training)
 }
 
-/// The environment of `config` in `setting`: a DMControl-GB mode of a DMControl task, or
-/// a table texture of a DrawerWorld task (an evaluation setting).
+/// The evaluation environment of `config` in `setting`: a DMControl-GB mode of a DMControl
+/// task, or a table texture of a DrawerWorld task (Atari's: whole games, raw scores).
 pub fn make_env_in(config: &TrainConfig, setting: impl Into<EvalSetting>) -> Result<Box<dyn Env>> {
-    let setting = setting.into();
+    build_env(config, setting.into(), AtariRole::Evaluation)
+}
+
+fn build_env(config: &TrainConfig, setting: EvalSetting, role: AtariRole) -> Result<Box<dyn Env>> {
     let mode = match setting {
         EvalSetting::Distraction(mode) => mode,
         EvalSetting::Texture(_) => DistractionMode::Train,
     };
     let base: Box<dyn Env> = if config.is_driving() {
         Box::new(DrivingEnv::new(config.driving.clone())?)
+    } else if config.is_atari() {
+        Box::new(AtariEnv::new(&config.task, &config.atari, role)?)
     } else if config.is_drawer() {
         let drawer = match setting {
             // The training texture keeps a user's image; another texture replaces it.
@@ -396,7 +401,12 @@ impl Trainer {
     /// seed (the same weights each time).
     pub(crate) fn new_agent(config: &TrainConfig, env: &dyn Env, device: &Device) -> Result<Agent> {
         let (state_dim, action_dim) = dims(env);
-        Ok(Agent::new(
+        let new = if env.spec().action.is_discrete() {
+            Agent::new_discrete
+        } else {
+            Agent::new
+        };
+        Ok(new(
             config.agent.clone(),
             state_dim,
             action_dim,
@@ -492,18 +502,24 @@ impl Trainer {
         Ok(())
     }
 
-    fn store(
-        &mut self,
-        action: &[f32],
-        reward: f32,
-        terminated: bool,
-        obs: &Observation,
-    ) -> Result<()> {
-        match (&mut self.replay, obs) {
-            (Replay::Pixels(r), Observation::Pixels(p)) => {
-                r.push(action, reward, terminated, p.latest())?
+    /// Stores one step of `step`'s kind: bootstrapping stops at a terminal state (the
+    /// episode closes) and where the env gave a zero discount without ending it (a lost
+    /// life in Atari training).
+    fn store(&mut self, action: &[f32], reward: f32, step: &Step) -> Result<()> {
+        let cut = !step.terminated && step.discount == 0.0;
+        match (&mut self.replay, &step.observation) {
+            (Replay::Pixels(r), Observation::Pixels(p)) if cut => {
+                r.push_without_bootstrap(action, reward, p.latest())?
             }
-            (Replay::State(r), Observation::State(s)) => r.push(action, reward, terminated, s)?,
+            (Replay::Pixels(r), Observation::Pixels(p)) => {
+                r.push(action, reward, step.terminated, p.latest())?
+            }
+            (Replay::State(r), Observation::State(s)) if cut => {
+                r.push_without_bootstrap(action, reward, s)?
+            }
+            (Replay::State(r), Observation::State(s)) => {
+                r.push(action, reward, step.terminated, s)?
+            }
             _ => bail!("observation kind does not match the replay"),
         }
         Ok(())
@@ -531,7 +547,7 @@ impl Trainer {
         let total = self.config.total_env_steps;
         let end = self.stop_at.map_or(total, |s| s.min(total));
         let repeat = self.config.action_repeat as u64;
-        let dim = self.env.spec().action.dim;
+        let action_spec = self.env.spec().action.clone();
         eprintln!(
             "train: {} ({:?}) seed {} | backend {} | {} -> {} env steps | run dir {}",
             self.config.task,
@@ -565,19 +581,18 @@ impl Trainer {
             let mut skipped = 0u64;
             loop {
                 let action: Vec<f32> = if self.env_step < self.config.init_env_steps {
-                    (0..dim)
-                        .map(|_| self.rng.random_range(-1.0f32..=1.0))
-                        .collect()
+                    if action_spec.is_discrete() {
+                        action_spec.one_hot(self.rng.random_range(0..action_spec.dim))
+                    } else {
+                        (0..action_spec.dim)
+                            .map(|_| self.rng.random_range(-1.0f32..=1.0))
+                            .collect()
+                    }
                 } else {
                     self.agent.act(obs_tensor(&self.agent, &obs), false)
                 };
                 let step = self.env.step(&action)?;
-                self.store(
-                    &action,
-                    step.reward as f32,
-                    step.terminated,
-                    &step.observation,
-                )?;
+                self.store(&action, step.reward as f32, &step)?;
                 self.env_step += repeat;
                 ret += step.reward;
                 len += 1;
@@ -739,7 +754,13 @@ impl Trainer {
             let seeds = (0..self.config.eval_episodes)
                 .map(|i| evaluation_seed(self.config.seed, self.env_step, i));
             let env = self.eval_envs[m].1.as_mut();
-            let outcome = run_episodes(env, &self.agent, seeds, video.as_deref())?;
+            let outcome = run_episodes(
+                env,
+                &self.agent,
+                seeds,
+                self.config.eval_epsilon,
+                video.as_deref(),
+            )?;
             let (mean, std, n) = (outcome.mean(), outcome.std(), outcome.returns.len());
             let mut row = vec![
                 self.env_step.to_string(),

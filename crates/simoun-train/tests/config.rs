@@ -36,8 +36,8 @@ fn every_preset_file_is_table_a2_and_valid() {
     let tasks = simoun_train::presets::preset_tasks();
     assert_eq!(
         tasks.len(),
-        9,
-        "six DMControl tasks, driving and two DrawerWorld tasks"
+        11,
+        "six DMControl tasks, driving, two DrawerWorld tasks and two Atari games"
     );
     for task in tasks {
         let preset = TrainConfig::for_task(task).unwrap();

@@ -202,11 +202,7 @@ impl DmcEnv {
         };
         let spec = EnvSpec {
             name: info.name.into(),
-            action: ActionSpec {
-                dim: nu,
-                low: -1.0,
-                high: 1.0,
-            },
+            action: ActionSpec::continuous(nu),
             observation,
             max_episode_steps: step_limit.ceil() as usize,
         };

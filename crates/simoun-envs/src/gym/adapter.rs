@@ -48,9 +48,13 @@ pub struct GymConfig {
     pub width: usize,
     /// Truncate after this many steps of this env (0: only the env's own limit).
     pub max_episode_steps: usize,
+    /// Accept frames whose every pixel is the same (a game's black screen); otherwise such
+    /// a frame is an error, as a rendered scene never is one.
+    #[serde(default)]
+    pub allow_blank_frames: bool,
 }
 
-/// The environment's action space, mapped from our `[-1, 1]^dim` box.
+/// The environment's action space, mapped from our `[-1, 1]^dim` box or one-hot choice.
 #[derive(Debug, Clone)]
 enum GymAction {
     /// `a in [-1, 1]` maps linearly onto `[low_i, high_i]`.
@@ -131,17 +135,13 @@ impl GymEnv {
                         .map_err(|e| python_error(py, e, &config.name, "action start"))?,
                 },
             };
-            let dim = match &action {
-                GymAction::Box { low, .. } => low.len(),
-                GymAction::Discrete { n, .. } => *n,
+            let action_spec = match &action {
+                GymAction::Box { low, .. } => ActionSpec::continuous(low.len()),
+                GymAction::Discrete { n, .. } => ActionSpec::discrete(*n),
             };
             let spec = EnvSpec {
                 name: config.name.clone(),
-                action: ActionSpec {
-                    dim,
-                    low: -1.0,
-                    high: 1.0,
-                },
+                action: action_spec,
                 observation: ObservationKind::Pixels {
                     frames: 1,
                     height: config.height,
@@ -257,7 +257,7 @@ impl GymEnv {
                 ImageLayout::Chw => dst.copy_from_slice(&src[sc * plane..(sc + 1) * plane]),
             }
         }
-        if data.iter().all(|&v| v == data[0]) {
+        if !self.config.allow_blank_frames && data.iter().all(|&v| v == data[0]) {
             return Err(EnvError::BlankFrame {
                 task: name.clone(),
                 value: data[0],

@@ -102,9 +102,10 @@ def values(obs):
     return [float(x) for x in np.ravel(obs)]
 
 
-def episode_success(env):
-    """Whether the task's goal was reached in this episode (DrawerWorld's wrapper keeps it)."""
-    return bool(env.get_wrapper_attr("episode_success"))
+def flag(env, name):
+    """A boolean a simoun wrapper keeps (DrawerWorld's `episode_success`, Atari's
+    `life_lost`)."""
+    return bool(env.get_wrapper_attr(name))
 
 
 def close(env):

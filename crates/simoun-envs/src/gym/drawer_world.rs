@@ -136,6 +136,7 @@ impl DrawerConfig {
             height: self.height,
             width: self.width,
             max_episode_steps: self.episode_steps,
+            allow_blank_frames: false,
         }
     }
 
@@ -229,7 +230,7 @@ impl Env for DrawerEnv {
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
         let outcome = self.gym.act(action)?;
         self.success = self.gym.with_python("reading the success flag", |env, b| {
-            b.call_method1("episode_success", (env,))?.extract()
+            b.call_method1("flag", (env, "episode_success"))?.extract()
         })?;
         Ok(outcome)
     }

@@ -110,6 +110,7 @@ impl DrivingConfig {
             height: self.height,
             width: self.width,
             max_episode_steps: self.episode_steps,
+            allow_blank_frames: false,
         }
     }
 

@@ -16,8 +16,10 @@ static BRIDGE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 
 /// Python modules shipped inside this crate, by import name: loaded (and so registered in
 /// `sys.modules`) the first time a [`GymConfig`](super::GymConfig) imports them.
-const EMBEDDED_MODULES: [(&str, &str); 1] =
-    [("simoun_drawer_world", include_str!("drawer_world.py"))];
+const EMBEDDED_MODULES: [(&str, &str); 2] = [
+    ("simoun_drawer_world", include_str!("drawer_world.py")),
+    ("simoun_atari", include_str!("atari.py")),
+];
 
 /// The venv directories to add: `$SIMOUN_PYTHON_VENV`, else the project's `.venv`.
 fn site_dirs() -> Vec<String> {
@@ -48,17 +50,24 @@ pub fn bridge(py: Python<'_>) -> Result<&Bound<'_, PyModule>, EnvError> {
         .map_err(|e| python_error(py, e, "gym", "starting the Python bridge"))
 }
 
+/// One per embedded module: set once it has run (the lock makes a second thread wait,
+/// detached from the interpreter, until the first has finished it, so that nobody sees a
+/// half-run module in `sys.modules`).
+static EMBEDDED_LOADED: [PyOnceLock<()>; EMBEDDED_MODULES.len()] =
+    [const { PyOnceLock::new() }; EMBEDDED_MODULES.len()];
+
 /// Loads the embedded modules among `imports` that are not loaded yet.
 pub fn load_embedded(py: Python<'_>, imports: &[String]) -> PyResult<()> {
-    let modules = py.import("sys")?.getattr("modules")?;
-    for (name, code) in EMBEDDED_MODULES {
-        if !imports.iter().any(|i| i == name) || modules.contains(name)? {
+    for ((name, code), loaded) in EMBEDDED_MODULES.iter().zip(&EMBEDDED_LOADED) {
+        if !imports.iter().any(|i| i == name) {
             continue;
         }
-        let code = CString::new(code).expect("no NUL in an embedded module");
-        let file = CString::new(format!("{name}.py")).expect("no NUL in a module name");
-        let module = CString::new(name).expect("no NUL in a module name");
-        PyModule::from_code(py, &code, &file, &module)?;
+        loaded.get_or_try_init(py, || {
+            let code = CString::new(*code).expect("no NUL in an embedded module");
+            let file = CString::new(format!("{name}.py")).expect("no NUL in a module name");
+            let module = CString::new(*name).expect("no NUL in a module name");
+            PyModule::from_code(py, &code, &file, &module).map(|_| ())
+        })?;
     }
     Ok(())
 }

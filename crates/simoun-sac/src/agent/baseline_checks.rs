@@ -2,6 +2,7 @@
 //! and views, SVEA's mixed batch, CURL's crops.
 
 use super::Agent;
+use super::heads::{CriticHead, PolicyHead};
 use super::latents::NextStates;
 use crate::config::{AgentConfig, RlAugmentation, SveaWeights};
 use burn::module::Module;
@@ -86,8 +87,13 @@ fn drq_target_is_the_mean_over_views_of_the_soft_bellman_target() {
     let direct = views
         .iter()
         .map(|v| {
-            let pi = agent.actor.clone().no_grad().sample(v.online.clone());
-            let (q1, q2) = agent.target_critic.forward(v.target.clone(), pi.action);
+            let (PolicyHead::Gaussian(actor), CriticHead::Continuous(target_critic)) =
+                (&agent.actor, &agent.target_critic)
+            else {
+                panic!("a continuous agent");
+            };
+            let pi = actor.clone().no_grad().sample(v.online.clone());
+            let (q1, q2) = target_critic.forward(v.target.clone(), pi.action);
             let v_next = q1.min_pair(q2) - pi.log_prob.mul_scalar(alpha);
             reward.clone() + not_done.clone() * v_next.mul_scalar(0.99)
         })
@@ -150,7 +156,7 @@ fn svea_mixed_batch_loss_is_the_weighted_sum_of_both_views() {
     );
     let direct_view = |obs: Tensor<5>| {
         let state = agent.encoders.as_ref().unwrap().online.forward(obs).state;
-        let (q1, q2) = agent.critic.forward(state, batch.action.clone());
+        let (q1, q2) = agent.critic.taken(state, batch.action.clone());
         mse(q1, target.clone()) + mse(q2, target.clone())
     };
     let direct =

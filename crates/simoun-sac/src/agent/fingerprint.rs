@@ -2,6 +2,7 @@
 //! weights bit for bit (parameter ids, which differ between processes, do not count).
 
 use super::Agent;
+use super::heads::{CriticHead, PolicyHead};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::Tensor;
 use simoun_nn::PixelEncoder;
@@ -42,9 +43,16 @@ impl Agent {
     /// temperature, auxiliary models), for comparing two runs bit for bit.
     pub fn weights_fingerprint(&self) -> u64 {
         let mut hash = Fingerprint(0xcbf2_9ce4_8422_2325);
-        visit(&self.critic, &mut hash);
-        visit(&self.target_critic, &mut hash);
-        visit(&self.actor, &mut hash);
+        for critic in [&self.critic, &self.target_critic] {
+            match critic {
+                CriticHead::Continuous(c) => visit(c, &mut hash),
+                CriticHead::Discrete(c) => visit(c, &mut hash),
+            }
+        }
+        match &self.actor {
+            PolicyHead::Gaussian(a) => visit(a, &mut hash),
+            PolicyHead::Categorical(a) => visit(a, &mut hash),
+        }
         visit(&self.temperature, &mut hash);
         visit(&self.auxiliary, &mut hash);
         if let Some(e) = &self.encoders {

@@ -137,8 +137,8 @@ impl Agent {
 }
 
 impl Agent {
-    /// The soft Bellman target `r + gamma (1 - d) (min Q-bar(s', a') - alpha log pi(a'|s'))`
-    /// of each view of the next observations, averaged over the views (DrQ's `K`; one
+    /// The soft Bellman target `r + gamma (1 - d) V(s')` (`V` as [`Agent::soft_value`]:
+    /// `min Q-bar(s', a') - alpha log pi(a'|s')` in expectation over the policy) of each view of the next observations, averaged over the views (DrQ's `K`; one
     /// view otherwise), detached.
     pub(super) fn critic_target(
         &self,
@@ -148,9 +148,7 @@ impl Agent {
     ) -> Tensor<2> {
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
         let one_view = |v: &NextStates| {
-            let next_pi = self.untracked_policy(v.online.clone());
-            let (tq1, tq2) = self.target_critic.forward(v.target.clone(), next_pi.action);
-            let soft_value = tq1.min_pair(tq2) - next_pi.log_prob * alpha.clone();
+            let soft_value = self.soft_value(v.target.clone(), v.online.clone(), alpha.clone());
             reward.clone() + not_done.clone() * soft_value.mul_scalar(self.config.discount)
         };
         let target = match views {
@@ -175,7 +173,7 @@ impl Agent {
         target: Tensor<2>,
     ) -> Tensor<1> {
         if let [state] = states {
-            let (q1, q2) = self.critic.forward(state.clone(), action.clone());
+            let (q1, q2) = self.critic.taken(state.clone(), action.clone());
             return mse(q1, target.clone()) + mse(q2, target);
         }
         let b = action.dims()[0];
@@ -184,7 +182,7 @@ impl Agent {
             Some(w) => vec![w.alpha, w.beta],
             None => vec![1.0 / views as f64; views],
         };
-        let (q1, q2) = self.critic.forward(
+        let (q1, q2) = self.critic.taken(
             Tensor::cat(states.to_vec(), 0),
             Tensor::cat(vec![action.clone(); views], 0),
         );

@@ -6,6 +6,7 @@ mod baseline_checks;
 mod batch;
 mod fingerprint;
 mod finite;
+mod heads;
 mod latents;
 mod losses;
 mod snapshot;
@@ -23,6 +24,7 @@ use crate::temperature::Temperature;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
+use heads::{CriticHead, PolicyHead};
 use latents::{Encoder, Encoders};
 use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
@@ -30,8 +32,8 @@ use simoun_losses::{
     ContrastiveConfig, CuriosityConfig, CuriosityKind, IntrinsicScale, RewardModel, TransitionModel,
 };
 use simoun_nn::{
-    Actor, ActorConfig, DualPathConfig, PixelEncoder, PolicySample, SinglePathConfig, TwinCritic,
-    TwinCriticConfig,
+    ActorConfig, CategoricalActorConfig, DiscreteTwinCriticConfig, DualPathConfig, PixelEncoder,
+    SinglePathConfig, TwinCriticConfig,
 };
 
 /// What one update measured (for the training log).
@@ -61,9 +63,9 @@ pub struct Agent {
     device: Device,
     action_dim: usize,
     encoders: Option<Encoders>,
-    critic: TwinCritic,
-    target_critic: TwinCritic,
-    actor: Actor,
+    critic: CriticHead,
+    target_critic: CriticHead,
+    actor: PolicyHead,
     temperature: Temperature,
     auxiliary: Auxiliary,
     intrinsic: IntrinsicScale,
@@ -78,13 +80,64 @@ pub struct Agent {
     rng: ChaCha12Rng,
 }
 
+/// Whether the agent's actions are continuous or a choice among `action_dim`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ActionKind {
+    Continuous,
+    Discrete,
+}
+
 impl Agent {
-    /// A fresh agent on `device` (an autodiff device) for `action_dim` actions; `state_dim`
-    /// is the state size in state mode (ignored with a pixel encoder).
+    /// A fresh agent on `device` (an autodiff device) for `action_dim` continuous actions
+    /// in `[-1, 1]`; `state_dim` is the state size in state mode (ignored with a pixel
+    /// encoder).
     pub fn new(
         config: AgentConfig,
         state_dim: usize,
         action_dim: usize,
+        device: &Device,
+        seed: u64,
+    ) -> Result<Self, ConfigError> {
+        Self::build(
+            config,
+            state_dim,
+            action_dim,
+            ActionKind::Continuous,
+            device,
+            seed,
+        )
+    }
+
+    /// A fresh discrete-action agent (discrete SAC, Christodoulou 2019) choosing among
+    /// `n_actions`: actions, in the replay and to the auxiliary models, are one-hot.
+    pub fn new_discrete(
+        config: AgentConfig,
+        state_dim: usize,
+        n_actions: usize,
+        device: &Device,
+        seed: u64,
+    ) -> Result<Self, ConfigError> {
+        if n_actions < 2 {
+            return Err(ConfigError {
+                field: "action space",
+                reason: format!("a discrete agent needs at least 2 actions, got {n_actions}"),
+            });
+        }
+        Self::build(
+            config,
+            state_dim,
+            n_actions,
+            ActionKind::Discrete,
+            device,
+            seed,
+        )
+    }
+
+    fn build(
+        config: AgentConfig,
+        state_dim: usize,
+        action_dim: usize,
+        kind: ActionKind,
         device: &Device,
         seed: u64,
     ) -> Result<Self, ConfigError> {
@@ -107,16 +160,37 @@ impl Agent {
             None => (None, state_dim, state_dim),
         };
         let pixels = encoders.is_some();
-        let critic = TwinCriticConfig::new(d_state, action_dim)
-            .with_d_hidden(config.hidden_dim)
-            .init(device);
+        let (critic, actor) = match kind {
+            ActionKind::Continuous => (
+                CriticHead::Continuous(
+                    TwinCriticConfig::new(d_state, action_dim)
+                        .with_d_hidden(config.hidden_dim)
+                        .init(device),
+                ),
+                PolicyHead::Gaussian(
+                    ActorConfig::new(d_state, action_dim)
+                        .with_d_hidden(config.hidden_dim)
+                        .init(device),
+                ),
+            ),
+            ActionKind::Discrete => (
+                CriticHead::Discrete(
+                    DiscreteTwinCriticConfig::new(d_state, action_dim)
+                        .with_d_hidden(config.hidden_dim)
+                        .init(device),
+                ),
+                PolicyHead::Categorical(
+                    CategoricalActorConfig::new(d_state, action_dim)
+                        .with_d_hidden(config.hidden_dim)
+                        .init(device),
+                ),
+            ),
+        };
         let h = config.aux_hidden_dim;
         Ok(Self {
             target_critic: critic.clone().no_grad(),
             critic,
-            actor: ActorConfig::new(d_state, action_dim)
-                .with_d_hidden(config.hidden_dim)
-                .init(device),
+            actor,
             temperature: Temperature::new(config.init_temperature, device),
             auxiliary: Auxiliary {
                 transition: (pixels && config.losses.transition)
@@ -246,25 +320,18 @@ impl Agent {
         }
     }
 
-    /// A policy sample that no backward will follow (acting, the critic's target), not
-    /// recorded for one: burn's autodiff keeps graphs that never see a backward until a
-    /// sweep at a later backward, and every sweep walks all it keeps, so recorded actions
-    /// slowed each update more the longer a run went (issue 17).
-    pub(super) fn untracked_policy(&self, state: Tensor<2>) -> PolicySample {
-        self.actor.clone().no_grad().sample(state)
-    }
-
     /// An action for one observation (`[1, k, 3, H, W]` or `[1, 1, 1, 1, S]`): a sample
-    /// from the policy, or its mean when `deterministic` (evaluation).
+    /// from the policy, or its mean (its most probable choice, one-hot, when discrete)
+    /// when `deterministic` (evaluation). Acting and the critic's target run untracked:
+    /// burn's autodiff keeps graphs that never see a backward until a sweep at a later
+    /// backward, and every sweep walks all it keeps, so recorded actions slowed each
+    /// update more the longer a run went (issue 17).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
         let state = self.encode(obs, Encoder::OnlineUntracked).state;
-        let pi = self.untracked_policy(state);
-        let a = if deterministic {
-            pi.mean_action
-        } else {
-            pi.action
-        };
-        a.into_data().try_to_vec::<f32>().expect("f32 action")
+        self.untracked_action(state, deterministic)
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32 action")
     }
 }
 
@@ -306,16 +373,24 @@ mod tests {
     #[test]
     fn acting_records_no_autodiff_graph() {
         let device = Device::flex().autodiff();
-        let agent = Agent::new(AgentConfig::state_sac(), 5, 2, &device, 0).unwrap();
-        let state = Tensor::<2>::ones([3, 5], &device);
-        assert!(
-            agent.actor.sample(state.clone()).action.is_tracked(),
-            "the actor's parameters are tracked, so a plain sample records"
-        );
-        let pi = agent.untracked_policy(state);
-        assert!(!pi.action.is_tracked() && !pi.log_prob.is_tracked());
-        let obs = agent.obs_tensor_state(&[0.1, 0.2, 0.3, 0.4, 0.5]);
-        let encoded = agent.encode(obs, latents::Encoder::OnlineUntracked).state;
-        assert!(!agent.untracked_policy(encoded).mean_action.is_tracked());
+        for agent in [
+            Agent::new(AgentConfig::state_sac(), 5, 2, &device, 0).unwrap(),
+            Agent::new_discrete(AgentConfig::state_sac(), 5, 3, &device, 0).unwrap(),
+        ] {
+            let state = Tensor::<2>::ones([3, 5], &device);
+            let alpha = Tensor::<2>::ones([1, 1], &device);
+            assert!(
+                agent
+                    .policy_objective(state.clone(), alpha.clone())
+                    .loss
+                    .is_tracked(),
+                "the actor's parameters are tracked, so its loss records"
+            );
+            assert!(!agent.untracked_action(state.clone(), false).is_tracked());
+            assert!(!agent.soft_value(state.clone(), state, alpha).is_tracked());
+            let obs = agent.obs_tensor_state(&[0.1, 0.2, 0.3, 0.4, 0.5]);
+            let encoded = agent.encode(obs, latents::Encoder::OnlineUntracked).state;
+            assert!(!agent.untracked_action(encoded, true).is_tracked());
+        }
     }
 }

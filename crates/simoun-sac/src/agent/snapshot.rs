@@ -1,6 +1,7 @@
 //! Everything needed to resume an agent: weights of every module (online and target),
 //! optimizer states, generators, the intrinsic-reward statistics and the update counter.
 
+use super::heads::{CriticHead, PolicyHead};
 use super::{Agent, Auxiliary};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
@@ -67,6 +68,45 @@ fn load_encoder(
     Ok(match e {
         PixelEncoder::DualPath(d) => PixelEncoder::DualPath(load_module(list, name, d)?),
         PixelEncoder::SinglePath(s) => PixelEncoder::SinglePath(load_module(list, name, s)?),
+    })
+}
+
+/// The record of the actor inside its enum (a continuous agent's snapshot is what it
+/// was before discrete agents existed).
+fn policy_bytes(name: &str, p: &PolicyHead) -> Result<(String, Vec<u8>), SnapshotError> {
+    match p {
+        PolicyHead::Gaussian(a) => module_bytes(name, a),
+        PolicyHead::Categorical(a) => module_bytes(name, a),
+    }
+}
+
+fn load_policy(
+    list: &[(String, Vec<u8>)],
+    name: &str,
+    p: PolicyHead,
+) -> Result<PolicyHead, SnapshotError> {
+    Ok(match p {
+        PolicyHead::Gaussian(a) => PolicyHead::Gaussian(load_module(list, name, a)?),
+        PolicyHead::Categorical(a) => PolicyHead::Categorical(load_module(list, name, a)?),
+    })
+}
+
+/// The record of a critic inside its enum, as [`policy_bytes`].
+fn critic_bytes(name: &str, c: &CriticHead) -> Result<(String, Vec<u8>), SnapshotError> {
+    match c {
+        CriticHead::Continuous(q) => module_bytes(name, q),
+        CriticHead::Discrete(q) => module_bytes(name, q),
+    }
+}
+
+fn load_critic(
+    list: &[(String, Vec<u8>)],
+    name: &str,
+    c: CriticHead,
+) -> Result<CriticHead, SnapshotError> {
+    Ok(match c {
+        CriticHead::Continuous(q) => CriticHead::Continuous(load_module(list, name, q)?),
+        CriticHead::Discrete(q) => CriticHead::Discrete(load_module(list, name, q)?),
     })
 }
 
@@ -168,9 +208,9 @@ impl Agent {
     /// The agent's full state.
     pub fn snapshot(&self) -> Result<AgentSnapshot, SnapshotError> {
         let mut modules = vec![
-            module_bytes("critic", &self.critic)?,
-            module_bytes("target_critic", &self.target_critic)?,
-            module_bytes("actor", &self.actor)?,
+            critic_bytes("critic", &self.critic)?,
+            critic_bytes("target_critic", &self.target_critic)?,
+            policy_bytes("actor", &self.actor)?,
             module_bytes("temperature", &self.temperature)?,
             module_bytes("auxiliary", &self.auxiliary)?,
         ];
@@ -198,9 +238,9 @@ impl Agent {
     pub fn restore(&mut self, s: &AgentSnapshot) -> Result<(), SnapshotError> {
         let m = &s.modules;
         let o = &s.optimizers;
-        self.critic = load_module(m, "critic", self.critic.clone())?;
-        self.target_critic = load_module(m, "target_critic", self.target_critic.clone())?.no_grad();
-        self.actor = load_module(m, "actor", self.actor.clone())?;
+        self.critic = load_critic(m, "critic", self.critic.clone())?;
+        self.target_critic = load_critic(m, "target_critic", self.target_critic.clone())?.no_grad();
+        self.actor = load_policy(m, "actor", self.actor.clone())?;
         self.temperature = load_module(m, "temperature", self.temperature.clone())?;
         self.auxiliary = load_auxiliary(m, self.auxiliary.clone())?;
         if let Some(e) = self.encoders.as_mut() {

@@ -4,7 +4,6 @@ use super::Agent;
 use super::finite::NonFiniteLoss;
 use super::losses::CriticSideLosses;
 use crate::soft_update::soft_update;
-use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Gradients, Tensor};
 
@@ -28,14 +27,13 @@ impl Agent {
     /// a step of the actor and of alpha, unless either is not finite. Returns `L_pi`.
     pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Result<f32, NonFiniteLoss> {
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
-        let pi = self.actor.sample(state.clone());
         // The critic only passes the gradient on to the action: its own weight gradients
         // would be dropped, so they are not computed.
-        let (q1, q2) = self.critic.clone().no_grad().forward(state, pi.action);
-        let actor_loss = (pi.log_prob.clone() * alpha - q1.min_pair(q2)).mean();
+        let objective = self.policy_objective(state, alpha);
+        let actor_loss = objective.loss;
         let alpha_loss = self
             .temperature
-            .loss(pi.log_prob, -(self.action_dim as f64));
+            .loss(objective.log_prob, self.target_entropy());
         let values = [
             ("L_pi", Some(actor_loss.clone().into_scalar::<f32>())),
             ("alpha loss", Some(alpha_loss.clone().into_scalar::<f32>())),

@@ -8,9 +8,11 @@ use simoun_envs::Env;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, task_info};
 use simoun_envs::gym::driving::DRIVING;
 use simoun_envs::gym::{
-    DrawerConfig, DrawerEnv, DrawerRender, DrivingConfig, DrivingEnv, is_drawer_task,
+    AtariConfig, AtariEnv, AtariRole, DrawerConfig, DrawerEnv, DrawerRender, DrivingConfig,
+    DrivingEnv, is_atari_task, is_drawer_task,
 };
 use simoun_envs::wrappers::ActionRepeat;
+use simoun_envs::wrappers::FrameStack;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
@@ -39,6 +41,9 @@ pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
     }
     if is_drawer_task(&args.task) {
         return bench_drawer(args);
+    }
+    if is_atari_task(&args.task) {
+        return bench_atari(args);
     }
     let info = task_info(&args.task)?;
     let repeat = args.action_repeat.unwrap_or(info.default_action_repeat);
@@ -211,6 +216,31 @@ fn bench_drawer(args: &EnvBenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// An Atari game: ours (Rust stepping ALE through the bridge, a stack of 4 frames) against
+/// the same env and stack in plain Python.
+fn bench_atari(args: &EnvBenchArgs) -> Result<()> {
+    let config = AtariConfig::default();
+    let env = AtariEnv::new(&args.task, &config, AtariRole::Training)?;
+    let ours = steps_per_s(FrameStack::new(env, 4)?, args.steps, args.repeats)?;
+    let script = args.root.join("bench/python/atari_env_steps.py");
+    let kwargs = config.gym_config(&args.task)?.kwargs.to_string();
+    let theirs = python_steps_per_s(
+        args,
+        &script,
+        &[kwargs, args.steps.to_string(), args.repeats.to_string()],
+    )?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "bench env: {} (ALE, frame skip {}, {}x{} grey, stack 4) | {cores} cores | median of {}",
+        args.task, config.frame_skip, config.screen_size, config.screen_size, args.repeats
+    );
+    println!("  {:<22} {:>12}", "", "agent steps/s");
+    println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
+    println!("  {:<22} {:>12.1}", "ale-py (Python)", theirs);
+    println!("  {:<22} {:>12.2}x", "ratio simoun/Python", ours / theirs);
+    Ok(())
+}
+
 fn ours_steps_per_s(
     config: &DmcConfig,
     repeat: usize,
@@ -224,9 +254,11 @@ fn ours_steps_per_s(
     )
 }
 
-/// Agent steps per second of `env` under uniformly random actions.
+/// Agent steps per second of `env` under uniformly random actions (random choices, one-hot,
+/// when discrete).
 fn steps_per_s(mut env: impl Env, steps: usize, repeats: usize) -> Result<f64> {
-    let dim = env.spec().action.dim;
+    let spec = env.spec().action.clone();
+    let dim = spec.dim;
     let mut rng_state = 0x2545_f491_4f6c_dd1du64;
     let mut action = vec![0.0f32; dim];
     let mut rates = Vec::new();
@@ -240,7 +272,14 @@ fn steps_per_s(mut env: impl Env, steps: usize, repeats: usize) -> Result<f64> {
                 rng_state ^= rng_state << 17;
                 *a = (rng_state >> 40) as f32 / (1u64 << 23) as f32 - 1.0;
             }
-            let step = env.step(&action)?;
+            let step = if spec.is_discrete() {
+                let choice = (0..dim)
+                    .max_by(|&i, &j| action[i].total_cmp(&action[j]))
+                    .unwrap_or(0);
+                env.step(&spec.one_hot(choice))?
+            } else {
+                env.step(&action)?
+            };
             if step.done() {
                 env.reset(None)?;
             }
