@@ -39,6 +39,16 @@ const MEASURES: [(&str, &str); 5] = [
     ("brake_pct", "average brake, %"),
 ];
 
+/// The `eval.csv` column a task's table row reports: DrawerWorld's success rate (Table
+/// A5's metric), the return elsewhere.
+fn headline_column(task: &str) -> &'static str {
+    if task.starts_with("drawer-") {
+        "success_pct"
+    } else {
+        "mean_return"
+    }
+}
+
 /// One run as the report sees it.
 struct RunRecord {
     variant: String,
@@ -406,7 +416,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
                     TableRow {
                         label,
                         task: t.clone(),
-                        column: "mean_return".into(),
+                        column: headline_column(t).into(),
                         mode: m.clone(),
                         paper_row,
                     }
@@ -517,6 +527,14 @@ mod tests {
     fn write(path: &Path, text: &str) {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(path, text).unwrap();
+    }
+
+    #[test]
+    fn drawer_rows_report_the_success_rate() {
+        assert_eq!(headline_column("drawer-open"), "success_pct");
+        assert_eq!(headline_column("drawer-close"), "success_pct");
+        assert_eq!(headline_column("atari-breakout"), "mean_return");
+        assert_eq!(headline_column("cartpole-swingup"), "mean_return");
     }
 
     /// Two seeds of a variant give mean ± population std; a variant with one of its two

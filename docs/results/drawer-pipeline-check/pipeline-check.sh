@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Pipeline check of DrawerWorld: drawer-open from its preset (grid table, evaluated on grid and
-# fabric) at a tiny budget (64x64 frames, batch 32, 1,600 env steps) with the fast renderer, SIGTERM after the first checkpoint, then
+# fabric) at a tiny budget (64x64 frames, batch 32, 1,200 env steps of which 400 learn) with the fast renderer, SIGTERM after the first checkpoint, then
 # --resume to the end. Not a learning result.
 set -euo pipefail
 BIN=${1:?simoun binary}
@@ -9,7 +9,7 @@ rm -rf "$DIR"
 ARGS=(--task drawer-open --run-dir "$DIR"
   --set drawer.render=fast --set drawer.height=64 --set drawer.width=64
   --set agent.encoder.height=64 --set agent.encoder.width=64 --set batch_size=32
-  --set total_env_steps=1600 --set init_env_steps=800 --set eval_every=800 --set checkpoint_every=800
+  --set total_env_steps=1200 --set init_env_steps=800 --set eval_every=600 --set checkpoint_every=600
   --set eval_episodes=5)
 echo "simoun train ${ARGS[*]}"
 "$BIN" train "${ARGS[@]}" &
