@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# Pipeline check of Atari-100k: atari-breakout from its preset (discrete SAC with the Simoun
+# Pipeline check of Atari-100k: TASK (atari-breakout, atari-hero, ...) from its preset (discrete SAC with the Simoun
 # encoder, a stack of 4 grey frames) at a tiny budget (64x64 frames, 1,300 agent steps of which
 # 300 learn, batch 32, 3 evaluation episodes), SIGTERM after the first checkpoint, then --resume
 # to the end. Not a learning result.
 set -euo pipefail
+# Usage: pipeline-check.sh BIN [TASK] [RUN_DIR]
 BIN=${1:?simoun binary}
-DIR=${2:-/work/simoun-runs/atari-check}
-rm -rf "$DIR"
-ARGS=(--task atari-breakout --run-dir "$DIR"
+TASK=${2:-atari-breakout}
+DIR=${3:-/work/simoun-runs/atari-check/$TASK}
+rm -rf "$DIR"; mkdir -p "$(dirname "$DIR")"
+ARGS=(--task "$TASK" --run-dir "$DIR"
   --set atari.screen_size=64 --set agent.encoder.height=64 --set agent.encoder.width=64
   --set total_env_steps=1300 --set init_env_steps=1000 --set eval_every=650
   --set checkpoint_every=650 --set eval_episodes=3)

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Pipeline check of DrawerWorld: drawer-open from its preset (grid table, evaluated on grid and
+# Pipeline check of DrawerWorld: TASK (drawer-open or drawer-close) from its preset (grid table, evaluated on grid and
 # fabric) at a tiny budget (64x64 frames, batch 32, 1,200 env steps of which 400 learn) with the fast renderer, SIGTERM after the first checkpoint, then
 # --resume to the end. Not a learning result.
 set -euo pipefail
+# Usage: pipeline-check.sh BIN [TASK] [RUN_DIR]
 BIN=${1:?simoun binary}
-DIR=${2:-/work/simoun-runs/drawer-check}
-rm -rf "$DIR"
-ARGS=(--task drawer-open --run-dir "$DIR"
+TASK=${2:-drawer-open}
+DIR=${3:-/work/simoun-runs/drawer-check/$TASK}
+rm -rf "$DIR"; mkdir -p "$(dirname "$DIR")"
+ARGS=(--task "$TASK" --run-dir "$DIR"
   --set drawer.render=fast --set drawer.height=64 --set drawer.width=64
   --set agent.encoder.height=64 --set agent.encoder.width=64 --set batch_size=32
   --set total_env_steps=1200 --set init_env_steps=800 --set eval_every=600 --set checkpoint_every=600
