@@ -134,6 +134,7 @@ fn every_key() -> BTreeSet<String> {
             "agent.encoder.interaction_key_dim=32".into(),
             "agent.encoder.interaction_positions=\"full\"".into(),
             "agent.encoder.interaction_scale=\"none\"".into(),
+            "eval_epsilon=0.05".into(),
         ])
         .unwrap();
     let mut keys = BTreeSet::new();

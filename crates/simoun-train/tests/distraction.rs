@@ -48,15 +48,17 @@ fn a_video_hard_run_evaluates_every_mode_and_resumes() {
     drop(resumed);
 
     let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    let header: Vec<&str> = eval.lines().next().unwrap().split(',').collect();
+    let mode_col = header.iter().position(|&c| c == "mode");
+    let mode_col = mode_col.unwrap_or_else(|| panic!("no mode column: {eval}"));
     let rows: Vec<(u64, String)> = eval
         .lines()
         .skip(1)
         .map(|l| {
             let cells: Vec<&str> = l.split(',').collect();
-            (cells[0].parse().unwrap(), cells.last().unwrap().to_string())
+            (cells[0].parse().unwrap(), cells[mode_col].to_string())
         })
         .collect();
-    assert!(eval.lines().next().unwrap().ends_with(",mode"), "{eval}");
     let modes = ["train", "color-hard", "video-easy"];
     let steps: Vec<u64> = rows.iter().map(|r| r.0).step_by(3).collect();
     assert!(

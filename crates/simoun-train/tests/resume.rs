@@ -164,7 +164,7 @@ fn an_evaluation_after_the_last_checkpoint_is_not_logged_twice() {
     // What the killed run had logged: the pending evaluation.
     let eval = dir.join("eval.csv");
     let mut text = std::fs::read_to_string(&eval).unwrap();
-    text.push_str("2000,1.0,0.0,1,,,,,train\n");
+    text.push_str("2000,1.0,0.0,1,,,,,train,\n");
     std::fs::write(&eval, text).unwrap();
 
     let mut resumed = Trainer::resume(&dir).unwrap();
