@@ -2,9 +2,11 @@
 //! actions first, then the agent's; stopped after its first checkpoint and resumed, with
 //! eval.csv rows once per evaluation and the evaluation env playing whole games.
 
+mod common;
+
 use simoun_envs::Env;
+use simoun_train::TrainConfig;
 use simoun_train::trainer::{make_env, make_env_in};
-use simoun_train::{TrainConfig, Trainer};
 
 fn config() -> TrainConfig {
     TrainConfig::for_task("atari-breakout")
@@ -31,29 +33,17 @@ fn config() -> TrainConfig {
 
 #[test]
 fn an_atari_run_trains_a_discrete_agent_evaluates_and_resumes() {
-    let dir = std::env::temp_dir().join(format!("simoun-atari-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
     let config = config();
-    config.validate().unwrap();
-    let mut first = Trainer::new(config.clone(), &dir).unwrap();
-    first.stop_at(60);
-    first.run().unwrap();
-    drop(first);
-    let mut resumed = Trainer::resume(&dir).unwrap();
-    resumed.run().unwrap();
-    drop(resumed);
-
-    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
-    let steps: Vec<u64> = eval
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
-    assert_eq!(steps, [0, 60, 120], "once each, none twice: {eval}");
+    let (dir, eval) = common::stop_and_resume(&config, "simoun-atari-run", 60);
+    assert_eq!(
+        eval.steps(),
+        [0, 60, 120],
+        "once each, none twice: {}",
+        eval.text
+    );
     let train = std::fs::read_to_string(dir.join("train.csv")).unwrap();
     let episodes = train.lines().count() - 1;
     assert!(episodes >= 3, "40-step episodes: {train}");
-    assert!(dir.join("checkpoint").join("state.bin").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 
     // Training and evaluation envs: the same frames, the same discrete action space.

@@ -6,8 +6,8 @@
 mod common;
 
 use simoun_envs::{DistractionMode, Env};
+use simoun_train::TrainConfig;
 use simoun_train::trainer::{make_env, make_env_in};
-use simoun_train::{TrainConfig, Trainer};
 
 fn config() -> TrainConfig {
     TrainConfig::dmc("cartpole-swingup")
@@ -29,35 +29,19 @@ fn config() -> TrainConfig {
 
 #[test]
 fn a_video_hard_run_evaluates_every_mode_and_resumes() {
-    let dir = std::env::temp_dir().join(format!("simoun-distraction-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
     let config = config();
-    config.validate().unwrap();
     let text = config.to_toml();
     assert!(
         text.contains("[distraction]") && text.contains("video-hard"),
         "{text}"
     );
-
-    let mut first = Trainer::new(config.clone(), &dir).unwrap();
-    first.stop_at(400);
-    first.run().unwrap();
-    drop(first);
-    let mut resumed = Trainer::resume(&dir).unwrap();
-    resumed.run().unwrap();
-    drop(resumed);
-
-    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
-    let header: Vec<&str> = eval.lines().next().unwrap().split(',').collect();
-    let mode_col = header.iter().position(|&c| c == "mode");
-    let mode_col = mode_col.unwrap_or_else(|| panic!("no mode column: {eval}"));
-    let rows: Vec<(u64, String)> = eval
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let cells: Vec<&str> = l.split(',').collect();
-            (cells[0].parse().unwrap(), cells[mode_col].to_string())
-        })
+    let (dir, log) = common::stop_and_resume(&config, "simoun-distraction-run", 400);
+    let eval = &log.text;
+    let mode_col = log.column("mode");
+    let rows: Vec<(u64, String)> = log
+        .rows
+        .iter()
+        .map(|r| (r[0].parse().unwrap(), r[mode_col].clone()))
         .collect();
     let modes = ["train", "color-hard", "video-easy"];
     let steps: Vec<u64> = rows.iter().map(|r| r.0).step_by(3).collect();
@@ -71,7 +55,6 @@ fn a_video_hard_run_evaluates_every_mode_and_resumes() {
         }
     }
     assert_eq!(rows.len(), 3 * steps.len(), "{eval}");
-    assert!(dir.join("checkpoint").join("state.bin").exists());
 
     // What each mode's env shows, from the same reset seed: the training env (video-hard)
     // and the video-easy one differ from dm_control's scene; colour-hard does too.

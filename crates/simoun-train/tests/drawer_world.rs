@@ -2,10 +2,12 @@
 //! textures, stopped after its first checkpoint and resumed: one eval.csv row per
 //! evaluation and texture, each with a success rate; the texture envs differ in frames.
 
+mod common;
+
 use simoun_envs::Env;
 use simoun_envs::gym::TableTexture;
+use simoun_train::TrainConfig;
 use simoun_train::trainer::make_env_in;
-use simoun_train::{TrainConfig, Trainer};
 
 fn config() -> TrainConfig {
     TrainConfig::for_task("drawer-open")
@@ -36,27 +38,11 @@ fn config() -> TrainConfig {
 
 #[test]
 fn a_drawer_run_evaluates_each_texture_with_a_success_rate_and_resumes() {
-    let dir = std::env::temp_dir().join(format!("simoun-drawer-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
     let config = config();
-    config.validate().unwrap();
-    let mut first = Trainer::new(config.clone(), &dir).unwrap();
-    first.stop_at(100);
-    first.run().unwrap();
-    drop(first);
-    let mut resumed = Trainer::resume(&dir).unwrap();
-    resumed.run().unwrap();
-    drop(resumed);
-
-    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
-    let header: Vec<&str> = eval.lines().next().unwrap().split(',').collect();
-    let mode = header.iter().position(|c| *c == "mode").unwrap();
-    let success = header.iter().position(|c| *c == "success_pct").unwrap();
-    let rows: Vec<Vec<String>> = eval
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
+    let (dir, log) = common::stop_and_resume(&config, "simoun-drawer-run", 100);
+    let (eval, rows) = (&log.text, &log.rows);
+    let mode = log.column("mode");
+    let success = log.column("success_pct");
     // Evaluations at 0, 100 (before the stop, again not after it) and 200.
     let expected = [(0, "grid"), (0, "metal"), (100, "grid"), (100, "metal")];
     assert!(rows.len() >= 6, "{eval}");
@@ -64,7 +50,7 @@ fn a_drawer_run_evaluates_each_texture_with_a_success_rate_and_resumes() {
         assert_eq!(row[0], step.to_string(), "{eval}");
         assert_eq!(row[mode], texture, "{eval}");
     }
-    for row in &rows {
+    for row in rows {
         assert_eq!(row[3], "2", "two episodes: {eval}");
         let pct: f64 = row[success].parse().unwrap();
         assert!([0.0, 50.0, 100.0].contains(&pct), "{eval}");
@@ -74,7 +60,6 @@ fn a_drawer_run_evaluates_each_texture_with_a_success_rate_and_resumes() {
     let mut steps: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     steps.dedup();
     assert_eq!(steps, ["0", "100", "200"], "none twice: {eval}");
-    assert!(dir.join("checkpoint").join("state.bin").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 
     // The texture envs of one config show different tables from the same reset seed.

@@ -46,3 +46,61 @@ fn train(dir: &Path, sets: &[&str]) -> Command {
     }
     command
 }
+
+/// A run's `eval.csv`, split into cells.
+pub struct EvalLog {
+    /// The whole file, for assertion messages.
+    pub text: String,
+    /// The header's column names.
+    pub header: Vec<String>,
+    /// One row of cells per evaluation (and setting).
+    pub rows: Vec<Vec<String>>,
+}
+
+impl EvalLog {
+    /// Reads `DIR/eval.csv`.
+    pub fn read(dir: &Path) -> Self {
+        let text = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+        let split = |l: &str| l.split(',').map(String::from).collect::<Vec<_>>();
+        let mut lines = text.lines();
+        let header = split(lines.next().expect("eval.csv has a header"));
+        let rows = lines.map(split).collect();
+        Self { text, header, rows }
+    }
+
+    /// The index of the column `name`.
+    pub fn column(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}: {}", self.text))
+    }
+
+    /// The env step of each row.
+    pub fn steps(&self) -> Vec<u64> {
+        self.rows.iter().map(|r| r[0].parse().unwrap()).collect()
+    }
+}
+
+/// Trains `config` in a fresh run directory (`NAME-PID` under the temp dir) until
+/// `stop_at`, drops the trainer as a stopped run would be, resumes it to the end, and
+/// returns the directory (for the caller to inspect and remove) and its eval log.
+pub fn stop_and_resume(
+    config: &simoun_train::TrainConfig,
+    name: &str,
+    stop_at: u64,
+) -> (std::path::PathBuf, EvalLog) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    config.validate().unwrap();
+    let mut first = simoun_train::Trainer::new(config.clone(), &dir).unwrap();
+    first.stop_at(stop_at);
+    first.run().unwrap();
+    drop(first);
+    let mut resumed = simoun_train::Trainer::resume(&dir).unwrap();
+    resumed.run().unwrap();
+    drop(resumed);
+    assert!(dir.join("checkpoint").join("state.bin").exists());
+    let eval = EvalLog::read(&dir);
+    (dir, eval)
+}
