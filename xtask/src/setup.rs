@@ -7,7 +7,7 @@
 
 use anyhow::{Context, Result, bail};
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The MuJoCo version mujoco-rs 7.0.0 binds; the PyPI wheel of the same version ships it.
@@ -96,20 +96,18 @@ fn ensure_venv(layout: &Layout) -> Result<()> {
             .arg(layout.venv()))?;
     }
     eprintln!("setup: installing {}", layout.requirements().display());
-    run(Command::new(layout.python())
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "-r",
-        ])
-        .arg(layout.requirements()))?;
+    pip_install(layout, &layout.requirements(), &[])?;
     eprintln!(
         "setup: installing {} (without dependencies)",
         layout.requirements_no_deps().display()
     );
+    pip_install(layout, &layout.requirements_no_deps(), &["--no-deps"])?;
+    fs::write(layout.stamp(), requirements)?;
+    Ok(())
+}
+
+/// `pip install -r FILE` with `options` into the venv, quietly.
+fn pip_install(layout: &Layout, file: &Path, options: &[&str]) -> Result<()> {
     run(Command::new(layout.python())
         .args([
             "-m",
@@ -117,12 +115,10 @@ fn ensure_venv(layout: &Layout) -> Result<()> {
             "install",
             "--quiet",
             "--disable-pip-version-check",
-            "--no-deps",
-            "-r",
         ])
-        .arg(layout.requirements_no_deps()))?;
-    fs::write(layout.stamp(), requirements)?;
-    Ok(())
+        .args(options)
+        .arg("-r")
+        .arg(file))
 }
 
 fn system_python() -> Result<&'static str> {

@@ -308,11 +308,8 @@ impl TrainConfig {
             });
         }
         let drawer = DrawerConfig::default();
-        let mut agent = AgentConfig::simoun_dmc(3, 84);
-        if let Some(e) = &mut agent.encoder {
-            e.height = drawer.height;
-            e.width = drawer.width;
-        }
+        // DrawerConfig's frames are square: the encoder takes them at their size.
+        let agent = AgentConfig::simoun_dmc(3, drawer.height);
         Ok(Self {
             task: task.into(),
             render_size: drawer.height,
@@ -350,11 +347,7 @@ impl TrainConfig {
             });
         }
         let atari = AtariConfig::default();
-        let mut agent = AgentConfig::simoun_dmc(4, atari.screen_size);
-        if let Some(e) = &mut agent.encoder {
-            e.height = atari.screen_size;
-            e.width = atari.screen_size;
-        }
+        let agent = AgentConfig::simoun_dmc(4, atari.screen_size);
         Ok(Self {
             task: task.into(),
             render_size: atari.screen_size,

@@ -179,6 +179,15 @@ impl GymEnv {
         })
     }
 
+    /// A boolean attribute a wrapper of the Python environment keeps (DrawerWorld's
+    /// `episode_success`, Atari's `life_lost`), read after a step; `during` says what
+    /// was read in errors.
+    pub(crate) fn flag(&self, name: &str, during: &str) -> Result<bool, EnvError> {
+        self.with_python(during, |env, b| {
+            b.call_method1("flag", (env, name))?.extract()
+        })
+    }
+
     /// Runs `f` on the Python environment and the bridge module (for task presets that
     /// read more than gymnasium's step returns).
     pub(crate) fn with_python<R>(

@@ -11,7 +11,6 @@
 
 use super::adapter::{FrameSource, GymConfig, GymEnv, ImageLayout};
 use crate::{Env, EnvError, EnvSpec, Observation, Outcome, Pixels};
-use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// The prefix of Atari task names.
@@ -179,10 +178,7 @@ impl AtariEnv {
 
     /// Whether the last step lost a life.
     pub fn life_lost(&self) -> Result<bool, EnvError> {
-        self.gym
-            .with_python("reading the life-loss flag", |env, b| {
-                b.call_method1("flag", (env, "life_lost"))?.extract()
-            })
+        self.gym.flag("life_lost", "reading the life-loss flag")
     }
 }
 

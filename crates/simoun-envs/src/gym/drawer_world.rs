@@ -10,7 +10,6 @@
 
 use super::adapter::{FrameSource, GymConfig, GymEnv, ImageLayout};
 use crate::{Env, EnvError, EnvSpec, Observation, Outcome, Pixels};
-use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -229,9 +228,9 @@ impl Env for DrawerEnv {
 
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
         let outcome = self.gym.act(action)?;
-        self.success = self.gym.with_python("reading the success flag", |env, b| {
-            b.call_method1("flag", (env, "episode_success"))?.extract()
-        })?;
+        self.success = self
+            .gym
+            .flag("episode_success", "reading the success flag")?;
         Ok(outcome)
     }
 

@@ -58,13 +58,11 @@ pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
         r = config.render_size,
         f = config.frame_size,
     );
-    println!("  {:<22} {:>12}", "", "agent steps/s");
-    println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
-    println!("  {:<22} {:>12.1}", "dm_control (Python)", theirs);
-    println!(
-        "  {:<22} {:>12.2}x",
+    print_versus(
+        "dm_control (Python)",
         "ratio simoun/dm_control",
-        ours / theirs
+        ours,
+        theirs,
     );
     compositing_cost(&config, args.steps, args.repeats)
 }
@@ -156,10 +154,7 @@ fn bench_driving(args: &EnvBenchArgs) -> Result<()> {
         "bench env: driving ({}, {} vehicles) | action repeat {repeat} | {}x{} RGB | {cores} cores | median of {}",
         config.env_id, config.vehicles, config.height, config.width, args.repeats
     );
-    println!("  {:<22} {:>12}", "", "agent steps/s");
-    println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
-    println!("  {:<22} {:>12.1}", "highway-env (Python)", theirs);
-    println!("  {:<22} {:>12.2}x", "ratio simoun/Python", ours / theirs);
+    print_versus("highway-env (Python)", "ratio simoun/Python", ours, theirs);
     Ok(())
 }
 
@@ -234,11 +229,17 @@ fn bench_atari(args: &EnvBenchArgs) -> Result<()> {
         "bench env: {} (ALE, frame skip {}, {}x{} grey, stack 4) | {cores} cores | median of {}",
         args.task, config.frame_skip, config.screen_size, config.screen_size, args.repeats
     );
+    print_versus("ale-py (Python)", "ratio simoun/Python", ours, theirs);
+    Ok(())
+}
+
+/// The agent steps/s table of one env: ours, the Python reference (`reference`), their
+/// ratio (`ratio`).
+fn print_versus(reference: &str, ratio: &str, ours: f64, theirs: f64) {
     println!("  {:<22} {:>12}", "", "agent steps/s");
     println!("  {:<22} {:>12.1}", "simoun (Rust)", ours);
-    println!("  {:<22} {:>12.1}", "ale-py (Python)", theirs);
-    println!("  {:<22} {:>12.2}x", "ratio simoun/Python", ours / theirs);
-    Ok(())
+    println!("  {:<22} {:>12.1}", reference, theirs);
+    println!("  {:<22} {:>12.2}x", ratio, ours / theirs);
 }
 
 fn ours_steps_per_s(
