@@ -62,6 +62,18 @@ impl ActionSpec {
         action
     }
 
+    /// A uniformly random action: each value in `[low, high]`, or a uniform choice
+    /// (one-hot) when discrete. For random exploration and epsilon-greedy evaluation.
+    pub fn random(&self, rng: &mut (impl rand::Rng + ?Sized)) -> Vec<f32> {
+        if self.is_discrete() {
+            self.one_hot(rng.random_range(0..self.dim))
+        } else {
+            (0..self.dim)
+                .map(|_| rng.random_range(self.low..=self.high))
+                .collect()
+        }
+    }
+
     /// Checks length, NaN and bounds, naming the task in the error.
     pub fn validate(&self, task: &str, action: &[f32]) -> Result<(), EnvError> {
         if action.len() != self.dim {
@@ -290,5 +302,36 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn episode_measures(&self) -> Vec<(&'static str, f64)> {
         (**self).episode_measures()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ActionSpec;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    #[test]
+    fn random_actions_are_valid_and_cover_the_space() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let discrete = ActionSpec::discrete(4);
+        let mut seen = [0usize; 4];
+        for _ in 0..400 {
+            let a = discrete.random(&mut rng);
+            discrete.validate("test", &a).unwrap();
+            assert_eq!(a.iter().filter(|&&v| v == 1.0).count(), 1, "{a:?}");
+            assert_eq!(a.iter().filter(|&&v| v == 0.0).count(), 3, "{a:?}");
+            seen[a.iter().position(|&v| v == 1.0).unwrap()] += 1;
+        }
+        assert!(
+            seen.iter().all(|&n| n > 50),
+            "every choice is drawn: {seen:?}"
+        );
+
+        let continuous = ActionSpec::continuous(3);
+        let values: Vec<f32> = (0..200).flat_map(|_| continuous.random(&mut rng)).collect();
+        assert_eq!(values.len(), 600);
+        assert!(values.iter().all(|v| (-1.0..=1.0).contains(v)));
+        assert!(values.iter().any(|&v| v < -0.9) && values.iter().any(|&v| v > 0.9));
     }
 }

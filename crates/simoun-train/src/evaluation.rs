@@ -98,13 +98,7 @@ pub fn run_episodes(
                 f.push(p);
             }
             let action = if epsilon > 0.0 && explore.random::<f64>() < epsilon {
-                if spec.is_discrete() {
-                    spec.one_hot(explore.random_range(0..spec.dim))
-                } else {
-                    (0..spec.dim)
-                        .map(|_| explore.random_range(spec.low..=spec.high))
-                        .collect()
-                }
+                spec.random(&mut explore)
             } else {
                 agent.act(obs_tensor(agent, &obs), true)
             };

@@ -14,7 +14,6 @@ use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
 use crate::tensorboard::EventLog;
 use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
-use rand::Rng;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
 use simoun_envs::gym::{AtariEnv, AtariRole, DrawerConfig, DrawerEnv, DrivingEnv};
 use simoun_envs::video::{default_standin_dir, ensure_standin_set};
@@ -581,13 +580,7 @@ impl Trainer {
             let mut skipped = 0u64;
             loop {
                 let action: Vec<f32> = if self.env_step < self.config.init_env_steps {
-                    if action_spec.is_discrete() {
-                        action_spec.one_hot(self.rng.random_range(0..action_spec.dim))
-                    } else {
-                        (0..action_spec.dim)
-                            .map(|_| self.rng.random_range(-1.0f32..=1.0))
-                            .collect()
-                    }
+                    action_spec.random(&mut self.rng)
                 } else {
                     self.agent.act(obs_tensor(&self.agent, &obs), false)
                 };
