@@ -151,7 +151,6 @@ impl AtariConfig {
 #[derive(Debug)]
 pub struct AtariEnv {
     gym: GymEnv,
-    spec: EnvSpec,
     config: AtariConfig,
     role: AtariRole,
 }
@@ -161,8 +160,7 @@ impl AtariEnv {
     pub fn new(task: &str, config: &AtariConfig, role: AtariRole) -> Result<Self, EnvError> {
         config.validate()?;
         let gym = GymEnv::new(config.gym_config(task)?)?;
-        let spec = gym.spec().clone();
-        if !spec.action.is_discrete() {
+        if !gym.spec().action.is_discrete() {
             return Err(EnvError::Gym {
                 task: task.into(),
                 reason: "the ALE env's actions are not discrete".into(),
@@ -170,7 +168,6 @@ impl AtariEnv {
         }
         Ok(Self {
             gym,
-            spec,
             config: config.clone(),
             role,
         })
@@ -184,7 +181,7 @@ impl AtariEnv {
 
 impl Env for AtariEnv {
     fn spec(&self) -> &EnvSpec {
-        &self.spec
+        self.gym.spec()
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {

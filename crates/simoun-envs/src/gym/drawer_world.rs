@@ -179,7 +179,6 @@ impl DrawerConfig {
 #[derive(Debug)]
 pub struct DrawerEnv {
     gym: GymEnv,
-    spec: EnvSpec,
     success: bool,
 }
 
@@ -194,10 +193,8 @@ impl DrawerEnv {
         }
         config.validate()?;
         let gym = GymEnv::new(config.gym_config(task))?;
-        let spec = gym.spec().clone();
         Ok(Self {
             gym,
-            spec,
             success: false,
         })
     }
@@ -217,7 +214,7 @@ impl DrawerEnv {
 
 impl Env for DrawerEnv {
     fn spec(&self) -> &EnvSpec {
-        &self.spec
+        self.gym.spec()
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {

@@ -187,7 +187,6 @@ impl DrivingMeasures {
 pub struct DrivingEnv {
     gym: GymEnv,
     config: DrivingConfig,
-    spec: EnvSpec,
     ego: EgoState,
     measures: DrivingMeasures,
 }
@@ -205,11 +204,9 @@ impl DrivingEnv {
             });
         }
         let gym = GymEnv::new(config.gym_config())?;
-        let spec = gym.spec().clone();
         Ok(Self {
             gym,
             config,
-            spec,
             ego: EgoState::default(),
             measures: DrivingMeasures::default(),
         })
@@ -247,7 +244,7 @@ impl DrivingEnv {
 
 impl Env for DrivingEnv {
     fn spec(&self) -> &EnvSpec {
-        &self.spec
+        self.gym.spec()
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
