@@ -179,6 +179,14 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// The first item of `items` that an earlier one equals (a setting listed twice).
+fn first_repeat<T: PartialEq>(items: &[T]) -> Option<&T> {
+    items
+        .iter()
+        .enumerate()
+        .find_map(|(i, x)| items[..i].contains(x).then_some(x))
+}
+
 impl TrainConfig {
     /// The settings evaluations run in, in `eval.csv`'s order: `eval_textures` for a
     /// DrawerWorld task, else `eval_modes`, or the training setting alone.
@@ -559,12 +567,7 @@ impl TrainConfig {
                 "table textures are DrawerWorld's (task drawer-open or drawer-close)",
             );
         }
-        if let Some(t) = self
-            .eval_textures
-            .iter()
-            .enumerate()
-            .find_map(|(i, t)| self.eval_textures[..i].contains(t).then_some(t))
-        {
+        if let Some(t) = first_repeat(&self.eval_textures) {
             return bad("eval_textures", &format!("`{}` is listed twice", t.name()));
         }
         if self.observation == ObservationMode::State && self.agent.encoder.is_some() {
@@ -638,12 +641,7 @@ impl TrainConfig {
                  they need a DMControl task with pixel observations",
             );
         }
-        if let Some(m) = self
-            .eval_modes
-            .iter()
-            .enumerate()
-            .find_map(|(i, m)| self.eval_modes[..i].contains(m).then_some(m))
-        {
+        if let Some(m) = first_repeat(&self.eval_modes) {
             return bad("eval_modes", &format!("`{m}` is listed twice"));
         }
         if self.observation == ObservationMode::Pixels {
