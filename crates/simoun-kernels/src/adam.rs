@@ -6,6 +6,7 @@
 // burn marks ndarray deprecated; it stays one of our supported CPU backends.
 #![allow(deprecated)]
 
+use crate::cpu::{Simd, per_level};
 use crate::host_tensor::{ELEMENTS_PER_TASK, HostRead, written_together};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Backend, Dispatch, TensorMetadata, backend_extension};
@@ -135,21 +136,11 @@ fn adam_on_host<B: HostRead>(
             B::with_host(moment_1, |m1| {
                 B::with_host(moment_2, |m2| {
                     let chunk = ELEMENTS_PER_TASK;
-                    let fill = |(): &mut (), index: usize, [p_out, m1_out, m2_out]: [&mut [MaybeUninit<f32>]; 3]| {
-                            let (at, n) = (index * chunk, p_out.len());
-                            let range = at..at + n;
-                            let inputs = (&p[range.clone()], &g[range.clone()]);
-                            let moments = (&m1[range.clone()], &m2[range]);
-                            for i in 0..n {
-                                let g = inputs.1[i];
-                                // burn's order: decay, then add the scaled new term.
-                                let m1 = moments.0[i] * s.beta_1 + g * (1.0 - s.beta_1);
-                                let m2 = moments.1[i] * s.beta_2 + g * g * (1.0 - s.beta_2);
-                                let update = m1 * s.scale / (m2.sqrt() + s.epsilon);
-                                p_out[i].write(inputs.0[i] - update * s.lr);
-                                m1_out[i].write(m1);
-                                m2_out[i].write(m2);
-                            }
+                    let simd = Simd::detected();
+                    let fill = |(): &mut (), index: usize, outs: [&mut [MaybeUninit<f32>]; 3]| {
+                        let range = index * chunk..index * chunk + outs[0].len();
+                        let inputs = [p, g, m1, m2].map(|v| &v[range.clone()]);
+                        adam_chunk_at(simd, outs, inputs, s);
                     };
                     // SAFETY: `fill` writes all three chunks it is given, element by
                     // element.
@@ -162,4 +153,70 @@ fn adam_on_host<B: HostRead>(
     let tensor =
         |values: Vec<f32>| B::float_from_data(TensorData::new(values, shape.clone()), &device);
     (tensor(p), tensor(m1), tensor(m2))
+}
+
+per_level! {
+    /// [`adam_chunk`] at a vector level.
+    fn adam_chunk_at(outs: [&mut [MaybeUninit<f32>]; 3], inputs: [&[f32]; 4], s: AdamScalars) = adam_chunk
+}
+
+/// One chunk of the step: `outs` = (parameter, moment 1, moment 2) from `inputs` =
+/// (parameter, gradient, moment 1, moment 2), every element written, with burn's Adam
+/// arithmetic operation for operation.
+#[inline(always)]
+fn adam_chunk(
+    [p_out, m1_out, m2_out]: [&mut [MaybeUninit<f32>]; 3],
+    [p, g, m1, m2]: [&[f32]; 4],
+    s: AdamScalars,
+) {
+    let n = p_out.len();
+    let (p, g, m1, m2) = (&p[..n], &g[..n], &m1[..n], &m2[..n]);
+    let (m1_out, m2_out) = (&mut m1_out[..n], &mut m2_out[..n]);
+    for i in 0..n {
+        let g = g[i];
+        // burn's order: decay, then add the scaled new term.
+        let m1 = m1[i] * s.beta_1 + g * (1.0 - s.beta_1);
+        let m2 = m2[i] * s.beta_2 + g * g * (1.0 - s.beta_2);
+        let update = m1 * s.scale / (m2.sqrt() + s.epsilon);
+        p_out[i].write(p[i] - update * s.lr);
+        m1_out[i].write(m1);
+        m2_out[i].write(m2);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every vector level this CPU runs gives the baseline's bits.
+    #[test]
+    fn every_vector_level_equals_the_baseline() {
+        let n = 1000;
+        let values = |seed: f32| -> Vec<f32> { (0..n).map(|i| (i as f32 * seed).sin()).collect() };
+        let (p, g, m1) = (values(0.3), values(0.7), values(1.1));
+        let m2: Vec<f32> = values(1.9).iter().map(|v| v * v).collect();
+        let s = AdamScalars {
+            beta_1: 0.9,
+            beta_2: 0.999,
+            scale: 0.7,
+            epsilon: 1e-8,
+            lr: 1e-3,
+        };
+        let run = |simd: Simd| {
+            let mut outs = [(); 3].map(|()| vec![MaybeUninit::new(f32::NAN); n]);
+            let [a, b, c] = &mut outs;
+            adam_chunk_at(simd, [a, b, c], [&p, &g, &m1, &m2], s);
+            // SAFETY: every element is initialised (NaN first, then written).
+            outs.map(|o| {
+                o.iter()
+                    .map(|v| unsafe { v.assume_init() }.to_bits())
+                    .collect::<Vec<_>>()
+            })
+        };
+        let baseline = run(Simd::Baseline);
+        assert!(baseline[0].iter().all(|b| !f32::from_bits(*b).is_nan()));
+        for simd in Simd::supported() {
+            assert_eq!(run(simd), baseline, "{simd:?}");
+        }
+    }
 }

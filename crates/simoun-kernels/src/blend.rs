@@ -5,6 +5,7 @@
 // burn marks ndarray deprecated; it stays one of our supported CPU backends.
 #![allow(deprecated)]
 
+use crate::cpu::{Simd, per_level};
 use crate::host_tensor::{ELEMENTS_PER_TASK, HostRead, written_together};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Backend, Dispatch, TensorMetadata, backend_extension};
@@ -82,17 +83,55 @@ fn blend_on_host<B: HostRead>(
     let [out] = B::with_host(online, |o| {
         B::with_host(target, |t| {
             let chunk = ELEMENTS_PER_TASK;
+            let simd = Simd::detected();
             let fill = |(): &mut (), index: usize, [out]: [&mut [MaybeUninit<f32>]; 1]| {
                 let at = index * chunk;
                 let (o, t) = (&o[at..at + out.len()], &t[at..at + out.len()]);
-                for (i, slot) in out.iter_mut().enumerate() {
-                    // burn's order: both products, then their sum.
-                    slot.write(o[i] * tau + t[i] * keep);
-                }
+                blend_chunk_at(simd, out, o, t, tau, keep);
             };
             // SAFETY: `fill` writes every element of the chunk it is given.
             unsafe { written_together([shape.num_elements()], [chunk], || (), fill) }
         })
     });
     B::float_from_data(TensorData::new(out, shape), &target.device())
+}
+
+per_level! {
+    /// [`blend_chunk`] at a vector level.
+    fn blend_chunk_at(out: &mut [MaybeUninit<f32>], online: &[f32], target: &[f32], tau: f32, keep: f32) = blend_chunk
+}
+
+/// `out = online * tau + target * keep`, every element written, in burn's order: both
+/// products, then their sum.
+#[inline(always)]
+fn blend_chunk(out: &mut [MaybeUninit<f32>], online: &[f32], target: &[f32], tau: f32, keep: f32) {
+    let (online, target) = (&online[..out.len()], &target[..out.len()]);
+    for (i, slot) in out.iter_mut().enumerate() {
+        slot.write(online[i] * tau + target[i] * keep);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every vector level this CPU runs gives the baseline's bits.
+    #[test]
+    fn every_vector_level_equals_the_baseline() {
+        let n = 1001;
+        let online: Vec<f32> = (0..n).map(|i| (i as f32 * 0.3).sin()).collect();
+        let target: Vec<f32> = (0..n).map(|i| (i as f32 * 0.7).cos()).collect();
+        let run = |simd: Simd| {
+            let mut out = vec![MaybeUninit::new(f32::NAN); n];
+            blend_chunk_at(simd, &mut out, &online, &target, 0.01, 0.99);
+            // SAFETY: every element is initialised (NaN first, then written).
+            out.iter()
+                .map(|v| unsafe { v.assume_init() }.to_bits())
+                .collect::<Vec<_>>()
+        };
+        let baseline = run(Simd::Baseline);
+        for simd in Simd::supported() {
+            assert_eq!(run(simd), baseline, "{simd:?}");
+        }
+    }
 }

@@ -1,6 +1,6 @@
 //! Softmax over the last dimension on raw `f32` buffers, rows in parallel.
 
-use crate::cpu::has_avx512 as cpu_has_avx512;
+use crate::cpu::{Simd, per_level};
 use crate::host_tensor::written_in_chunks;
 use std::mem::MaybeUninit;
 
@@ -13,18 +13,15 @@ pub fn forward(x: &[f32], row: usize) -> Vec<f32> {
         row > 0 && x.len().is_multiple_of(row),
         "softmax: ragged rows"
     );
-    let wide = cpu_has_avx512();
+    forward_at(Simd::detected(), x, row)
+}
+
+/// [`forward`] at the vector level `simd`.
+fn forward_at(simd: Simd, x: &[f32], row: usize) -> Vec<f32> {
     let task = row * ROWS_PER_TASK;
     let fill = |(): &mut (), index: usize, y: &mut [MaybeUninit<f32>]| {
         let x = &x[index * task..][..y.len()];
-        #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: the CPU has AVX-512F (checked above).
-            unsafe { forward_rows_avx512(y, x, row) };
-            return;
-        }
-        let _ = wide;
-        forward_rows(y, x, row);
+        forward_rows_at(simd, y, x, row);
     };
     // SAFETY: `forward_rows` writes every element of its chunk (whole rows).
     unsafe { written_in_chunks(x.len(), task, || (), fill) }
@@ -37,21 +34,18 @@ pub fn backward(y: &[f32], dy: &[f32], row: usize) -> Vec<f32> {
         dy.len(),
         "softmax backward: output and gradient lengths"
     );
-    let wide = cpu_has_avx512();
+    backward_at(Simd::detected(), y, dy, row)
+}
+
+/// [`backward`] at the vector level `simd`.
+fn backward_at(simd: Simd, y: &[f32], dy: &[f32], row: usize) -> Vec<f32> {
     let task = row * ROWS_PER_TASK;
     let fill = |(): &mut (), index: usize, dx: &mut [MaybeUninit<f32>]| {
         let (y, dy) = (
             &y[index * task..][..dx.len()],
             &dy[index * task..][..dx.len()],
         );
-        #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: the CPU has AVX-512F (checked above).
-            unsafe { backward_rows_avx512(dx, y, dy, row) };
-            return;
-        }
-        let _ = wide;
-        backward_rows(dx, y, dy, row);
+        backward_rows_at(simd, dx, y, dy, row);
     };
     // SAFETY: `backward_rows` writes every element of its chunk (whole rows).
     unsafe { written_in_chunks(y.len(), task, || (), fill) }
@@ -64,13 +58,7 @@ pub(crate) fn scaled_in_place(rows: &mut [f32], row: usize, scale: f32) {
         row > 0 && rows.len().is_multiple_of(row) && scale > 0.0,
         "softmax: ragged rows or a scale that is not positive"
     );
-    #[cfg(target_arch = "x86_64")]
-    if cpu_has_avx512() {
-        // SAFETY: the CPU has AVX-512F (checked just above).
-        unsafe { scaled_rows_in_place_avx512(rows, row, scale) };
-        return;
-    }
-    scaled_rows_in_place(rows, row, scale);
+    scaled_rows_in_place_at(Simd::detected(), rows, row, scale);
 }
 
 /// The gradient with respect to the scores `x` of [`scaled_in_place`] from its output
@@ -81,13 +69,7 @@ pub(crate) fn scaled_grad_in_place(grad: &mut [f32], y: &[f32], row: usize, scal
         y.len(),
         "softmax backward: output and gradient lengths"
     );
-    #[cfg(target_arch = "x86_64")]
-    if cpu_has_avx512() {
-        // SAFETY: the CPU has AVX-512F (checked just above).
-        unsafe { scaled_grad_rows_in_place_avx512(grad, y, row, scale) };
-        return;
-    }
-    scaled_grad_rows_in_place(grad, y, row, scale);
+    scaled_grad_rows_in_place_at(Simd::detected(), grad, y, row, scale);
 }
 
 /// The same gradient as [`scaled_grad_in_place`] written over the softmax output `y`
@@ -99,20 +81,7 @@ pub(crate) fn scaled_grad_over_output(y: &mut [f32], grad: &[f32], row: usize, s
         y.len(),
         "softmax backward: output and gradient lengths"
     );
-    #[cfg(target_arch = "x86_64")]
-    if cpu_has_avx512() {
-        // SAFETY: the CPU has AVX-512F (checked just above).
-        unsafe { scaled_grad_rows_over_output_avx512(y, grad, row, scale) };
-        return;
-    }
-    scaled_grad_rows_over_output(y, grad, row, scale);
-}
-
-/// [`scaled_grad_rows_over_output`] compiled for AVX-512.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn scaled_grad_rows_over_output_avx512(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
-    scaled_grad_rows_over_output(y, grad, row, scale);
+    scaled_grad_rows_over_output_at(Simd::detected(), y, grad, row, scale);
 }
 
 /// `scale y (grad - sum(grad y))` of each row, over `y`.
@@ -126,32 +95,25 @@ fn scaled_grad_rows_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: 
     }
 }
 
-/// [`forward_rows`] compiled for AVX-512 (16 lanes instead of the baseline's 4).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn forward_rows_avx512(y: &mut [MaybeUninit<f32>], x: &[f32], row: usize) {
-    forward_rows(y, x, row);
+per_level! {
+    /// [`forward_rows`] at a vector level.
+    fn forward_rows_at(y: &mut [MaybeUninit<f32>], x: &[f32], row: usize) = forward_rows
 }
-
-/// [`backward_rows`] compiled for AVX-512.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn backward_rows_avx512(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize) {
-    backward_rows(dx, y, dy, row);
+per_level! {
+    /// [`backward_rows`] at a vector level.
+    fn backward_rows_at(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize) = backward_rows
 }
-
-/// [`scaled_rows_in_place`] compiled for AVX-512.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn scaled_rows_in_place_avx512(rows: &mut [f32], row: usize, scale: f32) {
-    scaled_rows_in_place(rows, row, scale);
+per_level! {
+    /// [`scaled_rows_in_place`] at a vector level.
+    fn scaled_rows_in_place_at(rows: &mut [f32], row: usize, scale: f32) = scaled_rows_in_place
 }
-
-/// [`scaled_grad_rows_in_place`] compiled for AVX-512.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn scaled_grad_rows_in_place_avx512(grad: &mut [f32], y: &[f32], row: usize, scale: f32) {
-    scaled_grad_rows_in_place(grad, y, row, scale);
+per_level! {
+    /// [`scaled_grad_rows_in_place`] at a vector level.
+    fn scaled_grad_rows_in_place_at(grad: &mut [f32], y: &[f32], row: usize, scale: f32) = scaled_grad_rows_in_place
+}
+per_level! {
+    /// [`scaled_grad_rows_over_output`] at a vector level.
+    fn scaled_grad_rows_over_output_at(y: &mut [f32], grad: &[f32], row: usize, scale: f32) = scaled_grad_rows_over_output
 }
 
 /// Lanes of the partial sums and maxima: written so the compiler keeps them in vector
@@ -367,6 +329,35 @@ mod tests {
                 "[{i}]: {} vs {numeric}",
                 dx[i]
             );
+        }
+    }
+    /// Every vector level this CPU runs gives the baseline's bits: the forward and
+    /// backward rows and the in-place softmaxes and gradients, on rows around each width.
+    #[test]
+    fn every_vector_level_equals_the_baseline() {
+        let levels = Simd::supported();
+        eprintln!("vector levels here: {levels:?}");
+        for row in [1, 7, 8, 9, 16, 49, 1225] {
+            let x: Vec<f32> = (0..row * 40)
+                .map(|i| ((i as u32).wrapping_mul(2654435761) % 20_000) as f32 / 400.0 - 25.0)
+                .collect();
+            let g: Vec<f32> = x.iter().map(|v| (v * 0.37).sin()).collect();
+            let run = |simd: Simd| {
+                let y = forward_at(simd, &x, row);
+                let dx = backward_at(simd, &y, &g, row);
+                let mut scaled = x.clone();
+                scaled_rows_in_place_at(simd, &mut scaled, row, 0.7);
+                let mut grad = g.clone();
+                scaled_grad_rows_in_place_at(simd, &mut grad, &scaled, row, 0.7);
+                let mut over = scaled.clone();
+                scaled_grad_rows_over_output_at(simd, &mut over, &g, row, 0.7);
+                [y, dx, scaled, grad, over]
+                    .map(|v| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>())
+            };
+            let baseline = run(Simd::Baseline);
+            for &simd in &levels {
+                assert_eq!(run(simd), baseline, "{simd:?}, rows of {row}");
+            }
         }
     }
 }
