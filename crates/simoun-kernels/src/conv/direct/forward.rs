@@ -1,6 +1,8 @@
-//! The direct forward pass: 48 positions x 8 output channels per register tile.
+//! The direct forward pass: 48 positions x 8 output channels per register tile with
+//! AVX-512, 24 positions x 4 output channels with AVX2 and FMA.
 
-use super::{ConvGeometry, LANES, OC_TILE, Plan, cpu_has_avx512};
+use super::{ConvGeometry, LANES, OC_TILE, Plan};
+use crate::cpu::Simd;
 use std::mem::MaybeUninit;
 
 /// Vectors of positions per full register tile (3 x 8 = 24 accumulators of the 32
@@ -52,13 +54,34 @@ impl Forward {
         out: &mut [MaybeUninit<f32>],
         scratch: &mut [f32],
     ) {
+        self.image_at(Simd::detected(), g, image, bias, relu, out, scratch);
+    }
+
+    /// [`Self::image`] with the kernel of the vector level `simd` (AVX-512 or AVX2; the
+    /// CPU must have it, as [`super::applies`] checked).
+    #[allow(clippy::too_many_arguments)]
+    fn image_at(
+        &self,
+        simd: Simd,
+        g: &ConvGeometry,
+        image: &[f32],
+        bias: &[f32],
+        relu: bool,
+        out: &mut [MaybeUninit<f32>],
+        scratch: &mut [f32],
+    ) {
         let (planes, wide) = self.plan.prepare(g, image, scratch);
-        // Checked by `super::applies`; the kernel runs only here.
-        assert!(cpu_has_avx512(), "direct conv kernel without AVX-512");
+        assert!(
+            simd != Simd::Baseline && simd.is_supported(),
+            "direct conv kernel at {simd:?} on this CPU"
+        );
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU has AVX-512F (asserted just above).
+        // SAFETY: the CPU has the level's instructions (asserted just above).
         unsafe {
-            avx512::image(&self.plan, planes, &self.packed, bias, relu, wide);
+            match simd {
+                Simd::Avx512 => avx512::image(&self.plan, planes, &self.packed, bias, relu, wide),
+                _ => avx2::image(&self.plan, planes, &self.packed, bias, relu, wide),
+            }
         }
         self.plan.compact(g, wide, out);
     }
@@ -157,6 +180,104 @@ mod avx512 {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{OC_TILE, POSITION_VECTORS, Plan};
+    use std::arch::x86_64::{
+        __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_set1_ps, _mm256_setzero_ps,
+        _mm256_storeu_ps,
+    };
+
+    /// Lanes of one AVX2 vector of `f32`.
+    const LANES: usize = 8;
+    /// Output channels per register tile: half a packed tile, so 4 x 3 = 12 accumulators,
+    /// 3 input vectors and a broadcast fill the 16 vector registers.
+    const CHANNELS: usize = OC_TILE / 2;
+
+    /// All tiles of one image, as [`super::avx512::image`] with 8-lane vectors.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn image(
+        plan: &Plan,
+        planes: &[f32],
+        packed: &[f32],
+        bias: &[f32],
+        relu: bool,
+        wide: &mut [f32],
+    ) {
+        let (len, taps) = (plan.wide_len, plan.offsets.len());
+        let c_out = bias.len();
+        // Every read of a tile (positions below `len`) stays inside `planes`, every
+        // store inside `wide`: the unchecked loads below rely on these.
+        assert!(plan.reads_fit(planes));
+        assert!(wide.len() >= c_out * len && packed.len() == c_out * taps);
+        assert!(c_out.is_multiple_of(OC_TILE));
+        let full = POSITION_VECTORS * LANES;
+        let mut q = 0;
+        while q + full <= len {
+            for half in 0..c_out / CHANNELS {
+                self::tile::<POSITION_VECTORS>(plan, planes, packed, bias, relu, wide, q, half);
+            }
+            q += full;
+        }
+        while q < len {
+            let at = q.min(len - LANES);
+            for half in 0..c_out / CHANNELS {
+                self::tile::<1>(plan, planes, packed, bias, relu, wide, at, half);
+            }
+            q += LANES;
+        }
+    }
+
+    /// Output channels `4 half..4 half + 4` at positions `q..q + 8 V`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn tile<const V: usize>(
+        plan: &Plan,
+        planes: &[f32],
+        packed: &[f32],
+        bias: &[f32],
+        relu: bool,
+        wide: &mut [f32],
+        q: usize,
+        half: usize,
+    ) {
+        let (len, taps) = (plan.wide_len, plan.offsets.len());
+        let (tile, first) = (half / 2, half % 2 * CHANNELS);
+        let weights = &packed[tile * taps * OC_TILE..][..taps * OC_TILE];
+        let channel = |o: usize| tile * OC_TILE + first + o;
+        let mut acc = [[_mm256_setzero_ps(); V]; CHANNELS];
+        for (o, row) in acc.iter_mut().enumerate() {
+            *row = [_mm256_set1_ps(bias[channel(o)]); V];
+        }
+        let base = planes.as_ptr();
+        for (offset, w) in plan.offsets.iter().zip(weights.chunks_exact(OC_TILE)) {
+            let mut x = [_mm256_setzero_ps(); V];
+            for (v, x) in x.iter_mut().enumerate() {
+                // SAFETY: q + 8 V <= len and offset + len <= planes.len() (see `image`).
+                *x = unsafe { _mm256_loadu_ps(base.add(q + offset + v * LANES)) };
+            }
+            for (row, w) in acc.iter_mut().zip(&w[first..first + CHANNELS]) {
+                let w = _mm256_set1_ps(*w);
+                for (a, x) in row.iter_mut().zip(&x) {
+                    *a = _mm256_fmadd_ps(*x, w, *a);
+                }
+            }
+        }
+        let zero = _mm256_setzero_ps();
+        for (o, row) in acc.iter().enumerate() {
+            let out = &mut wide[channel(o) * len..][..len];
+            let dst = &mut out[q..q + V * LANES];
+            for (v, a) in row.iter().enumerate() {
+                // max(0, a): negatives to 0, NaN kept, as `host::relu`.
+                let value: __m256 = if relu { _mm256_max_ps(zero, *a) } else { *a };
+                // SAFETY: `dst` holds 8 V floats.
+                unsafe { _mm256_storeu_ps(dst.as_mut_ptr().add(v * LANES), value) };
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{cases, close, naive, values};
@@ -164,11 +285,18 @@ mod tests {
 
     #[test]
     fn forward_matches_the_definition() {
-        if !cpu_has_avx512() {
-            eprintln!("no AVX-512 on this CPU: the direct kernels do not run here");
-            return;
-        }
-        for g in cases() {
+        let levels: Vec<Simd> = Simd::supported()
+            .into_iter()
+            .filter(|s| *s != Simd::Baseline)
+            .collect();
+        assert!(
+            !levels.is_empty() || !super::super::direct_kernels_available(),
+            "a direct kernel level is claimed but none runs"
+        );
+        for (simd, g) in levels
+            .iter()
+            .flat_map(|simd| cases().into_iter().map(move |g| (*simd, g)))
+        {
             assert!(
                 super::super::shape_fits(&g),
                 "{g:?} should take the direct kernel"
@@ -187,7 +315,7 @@ mod tests {
                     .chunks_mut(image_out)
                     .zip(x.chunks(g.c_in * g.h_in * g.w_in))
                 {
-                    forward.image(&g, image, &b, relu, out, &mut scratch);
+                    forward.image_at(simd, &g, image, &b, relu, out, &mut scratch);
                 }
                 // SAFETY: initialised above (and every element written again).
                 let got: Vec<f32> = got.iter().map(|v| unsafe { v.assume_init() }).collect();
@@ -196,7 +324,7 @@ mod tests {
                 } else {
                     want.clone()
                 };
-                close(&got, &want, &format!("{g:?} relu {relu}"));
+                close(&got, &want, &format!("{simd:?} {g:?} relu {relu}"));
             }
         }
     }

@@ -100,7 +100,7 @@ impl InputGrad {
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{cases, close, naive, values};
-    use super::super::{cpu_has_avx512, shape_fits};
+    use super::super::{direct_kernels_available, shape_fits};
     use super::*;
 
     /// One image at a time into a fresh buffer.
@@ -120,8 +120,8 @@ mod tests {
     /// input gradient is its adjoint, checked column by column against the definition.
     #[test]
     fn input_grad_is_the_adjoint_of_the_convolution() {
-        if !cpu_has_avx512() {
-            eprintln!("no AVX-512 on this CPU: the direct kernels do not run here");
+        if !direct_kernels_available() {
+            eprintln!("neither AVX-512 nor AVX2 on this CPU: the direct kernels do not run here");
             return;
         }
         for g in cases().into_iter().filter(|g| g.stride == 1) {

@@ -1,6 +1,8 @@
-//! Direct convolution kernels for x86-64 CPUs with AVX-512: the forward pass, the input
-//! gradient and the weight gradient of unpadded convolutions, with no im2col and no GEMM
-//! packing. CPUs without AVX-512 keep the GEMM paths of [`super::host`].
+//! Direct convolution kernels for x86-64 CPUs: the forward pass, the input gradient and
+//! the weight gradient of unpadded convolutions, with no im2col and no GEMM packing. The
+//! forward kernel (and the input gradient through it) has AVX-512 and AVX2+FMA variants,
+//! the weight gradient an AVX-512 one; what a CPU lacks runs the GEMM paths of
+//! [`super::host`].
 //!
 //! All work on the "wide" layout of [`super::shifted`]: output position
 //! `q = row * width + col` runs over rows as long as the input planes, so every kernel
@@ -38,12 +40,13 @@ const LANES: usize = 16;
 /// whose output channels are the forward's input channels).
 const OC_TILE: usize = 8;
 
-/// Whether this CPU can run the direct kernels (AVX-512).
+/// Whether this CPU can run the direct kernels: the forward pass (and so the stride-1
+/// input gradient) with AVX-512 or AVX2 and FMA, the weight gradient with AVX-512.
 pub fn direct_kernels_available() -> bool {
-    cpu_has_avx512()
+    matches!(Simd::detected(), Simd::Avx512 | Simd::Avx2)
 }
 
-use crate::cpu::has_avx512 as cpu_has_avx512;
+use crate::cpu::{Simd, has_avx512 as cpu_has_avx512};
 
 /// Whether the forward pass of `g` runs here (the weight gradient asks this too, and
 /// whole vectors of output channels, [`weight_grad_applies`]).

@@ -18,9 +18,9 @@ const TAPS_3X3: usize = 9;
 const TAPS_OTHER: usize = 12;
 
 /// Whether the weight gradient of `g` (which [`super::applies`] accepted) runs here:
-/// whole vectors of output channels.
+/// whole vectors of output channels, on a CPU with AVX-512 (its only kernel).
 pub(in crate::conv) fn applies(g: &ConvGeometry) -> bool {
-    super::applies(g) && g.c_out.is_multiple_of(LANES)
+    cpu_has_avx512() && super::applies(g) && g.c_out.is_multiple_of(LANES)
 }
 
 /// A weight gradient prepared once per call and accumulated image by image.
@@ -261,7 +261,15 @@ mod tests {
     #[test]
     fn weight_grad_matches_the_definition() {
         if !cpu_has_avx512() {
-            eprintln!("no AVX-512 on this CPU: the direct kernels do not run here");
+            // Its only kernel is AVX-512's: here the dispatch must leave it to the GEMMs.
+            for g in cases() {
+                let g = ConvGeometry { c_out: 32, ..g };
+                assert!(
+                    !applies(&g),
+                    "{g:?} dispatched to the AVX-512 weight gradient"
+                );
+            }
+            eprintln!("no AVX-512 on this CPU: the direct weight gradient does not run here");
             return;
         }
         for g in cases() {
