@@ -4,6 +4,7 @@ use std::path::Path;
 use std::process::Command;
 
 mod env_steps;
+mod limit;
 mod replay;
 mod state_update;
 mod update;

@@ -424,6 +424,24 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
             }
         }
     }
+    // The limit lines time the default training variant's parts (flex, host ops).
+    if args.backend.as_deref().is_none_or(|b| b == "flex") {
+        let default = variants(false)[0];
+        let batch = args
+            .batches
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(args.encoder_batch);
+        super::limit::print_limits(
+            &default.device()?,
+            default.conv(),
+            batch,
+            args.size,
+            args.repeats,
+            cores,
+        );
+    }
     let first = &measured[0];
     match (&first.reference, &first.tuned) {
         (Err(why), _) | (_, Err(why)) => println!("  PyTorch reference not measured: {why}"),
