@@ -72,19 +72,9 @@ pub(crate) fn scaled_grad_in_place(grad: &mut [f32], y: &[f32], row: usize, scal
     scaled_grad_rows_in_place_at(Simd::detected(), grad, y, row, scale);
 }
 
-/// The same gradient as [`scaled_grad_in_place`] written over the softmax output `y`
-/// instead: `y <- scale y (grad - sum(grad y))` per row, so one output gradient serves
-/// several softmaxes (the structure attention's inner ones) without a copy.
-pub(crate) fn scaled_grad_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
-    assert_eq!(
-        grad.len(),
-        y.len(),
-        "softmax backward: output and gradient lengths"
-    );
-    scaled_grad_rows_over_output_at(Simd::detected(), y, grad, row, scale);
-}
-
-/// `scale y (grad - sum(grad y))` of each row, over `y`.
+/// `scale y (grad - sum(grad y))` of each row, over `y` (the reference of
+/// [`scaled_grad_rows_over_exp`]'s test).
+#[cfg(test)]
 #[inline(always)]
 fn scaled_grad_rows_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: f32) {
     for (y, g) in y.chunks_mut(row).zip(grad.chunks(row)) {
@@ -93,6 +83,28 @@ fn scaled_grad_rows_over_output(y: &mut [f32], grad: &[f32], row: usize, scale: 
             *y *= scale * (*g - dot);
         }
     }
+}
+
+/// The exponentials `e` of [`scaled_in_place`]'s softmax, in place, and each row's
+/// `1 / sum(e)` in `inv` (one per row): the softmax is `e inv`, bit for bit, for callers
+/// that fold the normalisation into their next pass.
+pub(crate) fn scaled_exp_in_place(rows: &mut [f32], row: usize, scale: f32, inv: &mut [f32]) {
+    assert!(
+        row > 0 && rows.len() == row * inv.len() && scale > 0.0,
+        "softmax: ragged rows, one inverse sum per row, or a scale that is not positive"
+    );
+    scaled_exp_rows_in_place_at(Simd::detected(), rows, row, scale, inv);
+}
+
+/// The gradient `scale y (grad - sum(grad y))` written over one row of the softmax `y = e inv` held as
+/// [`scaled_exp_in_place`] left it: `e <- scale (e inv) (grad - sum(grad e inv))`.
+pub(crate) fn scaled_grad_over_exp(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) {
+    assert_eq!(
+        e.len(),
+        grad.len(),
+        "softmax backward: row and gradient lengths"
+    );
+    scaled_grad_rows_over_exp_at(Simd::detected(), e, inv, grad, scale);
 }
 
 per_level! {
@@ -113,7 +125,17 @@ per_level! {
 }
 per_level! {
     /// [`scaled_grad_rows_over_output`] at a vector level.
+    #[cfg(test)]
     fn scaled_grad_rows_over_output_at(y: &mut [f32], grad: &[f32], row: usize, scale: f32) = scaled_grad_rows_over_output
+}
+
+per_level! {
+    /// [`scaled_exp_rows_in_place`] at a vector level.
+    fn scaled_exp_rows_in_place_at(rows: &mut [f32], row: usize, scale: f32, inv: &mut [f32]) = scaled_exp_rows_in_place
+}
+per_level! {
+    /// [`scaled_grad_rows_over_exp`] at a vector level.
+    fn scaled_grad_rows_over_exp_at(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) = scaled_grad_rows_over_exp
 }
 
 /// Lanes of the partial sums and maxima: written so the compiler keeps them in vector
@@ -156,12 +178,44 @@ fn backward_rows(dx: &mut [MaybeUninit<f32>], y: &[f32], dy: &[f32], row: usize)
 #[inline(always)]
 fn scaled_rows_in_place(rows: &mut [f32], row: usize, scale: f32) {
     for y in rows.chunks_mut(row) {
-        let max = lane_fold(y, f32::NEG_INFINITY, |m, v| if v > m { v } else { m });
-        y.iter_mut()
-            .for_each(|v| *v = exp_nonpositive((*v - max) * scale));
-        let inv = 1.0 / lane_fold(y, 0.0, |s, v| s + v);
+        let inv = 1.0 / exp_row_in_place(y, scale);
         y.iter_mut().for_each(|v| *v *= inv);
     }
+}
+
+/// `exp(scale (x - max))` of each row of `rows` in place and `1 / sum` of each row into
+/// `inv`: [`scaled_rows_in_place`] without its last pass, so a caller that needs `e inv`
+/// only once (the structure attention's inner softmaxes, summed) multiplies as it reads.
+/// `e * inv` is that function's output bit for bit.
+#[inline(always)]
+fn scaled_exp_rows_in_place(rows: &mut [f32], row: usize, scale: f32, inv: &mut [f32]) {
+    for (y, inv) in rows.chunks_mut(row).zip(inv) {
+        *inv = 1.0 / exp_row_in_place(y, scale);
+    }
+}
+
+/// `exp(scale (y - max(y)))` over one row in place, returning the sum, which is added as
+/// [`lane_fold`] adds (so the result is that of the exponentials' pass, then the sum's).
+#[inline(always)]
+fn exp_row_in_place(y: &mut [f32], scale: f32) -> f32 {
+    let max = lane_fold(y, f32::NEG_INFINITY, |m, v| if v > m { v } else { m });
+    let mut lanes = [0.0f32; PARTS];
+    let (chunks, rest) = y.as_chunks_mut::<PARTS>();
+    for chunk in chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *v = exp_nonpositive((*v - max) * scale);
+            *l += *v;
+        }
+    }
+    let mut acc = 0.0f32;
+    for v in rest {
+        *v = exp_nonpositive((*v - max) * scale);
+        acc += *v;
+    }
+    for l in lanes {
+        acc += l;
+    }
+    acc
 }
 
 /// `scale y (grad - sum(grad y))` of each row, over `grad`.
@@ -172,6 +226,28 @@ fn scaled_grad_rows_in_place(grad: &mut [f32], y: &[f32], row: usize, scale: f32
         for (g, y) in g.iter_mut().zip(y) {
             *g = scale * y * (*g - dot);
         }
+    }
+}
+
+/// [`scaled_grad_rows_over_output`] of the softmax `e inv` given as the exponentials `e`
+/// of [`scaled_exp_rows_in_place`] and one row's `inv`: `e <- scale (e inv) (grad -
+/// sum(grad e inv))`, the same bits as normalising first.
+#[inline(always)]
+fn scaled_grad_rows_over_exp(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) {
+    let dot = {
+        let mut lanes = [0.0f32; PARTS];
+        let (chunks_e, rest_e) = e.as_chunks::<PARTS>();
+        let (chunks_g, rest_g) = grad.as_chunks::<PARTS>();
+        for (ce, cg) in chunks_e.iter().zip(chunks_g) {
+            for ((l, x), y) in lanes.iter_mut().zip(ce).zip(cg) {
+                *l += (x * inv) * y;
+            }
+        }
+        let rest: f32 = rest_e.iter().zip(rest_g).map(|(x, y)| (x * inv) * y).sum();
+        lanes.iter().sum::<f32>() + rest
+    };
+    for (e, g) in e.iter_mut().zip(grad) {
+        *e = (*e * inv) * (scale * (*g - dot));
     }
 }
 
@@ -222,7 +298,8 @@ fn exp_nonpositive(x: f32) -> f32 {
     // A NaN fails both comparisons below and stays NaN.
     let x = if x < -87.3 { -87.3 } else { x };
     let x = if x > 0.0 { 0.0 } else { x };
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
     let r = x - n * LN2_HI - n * LN2_LO;
     let p = 1.987_569_2e-4;
     let p = p * r + 1.398_2e-3;
@@ -231,8 +308,12 @@ fn exp_nonpositive(x: f32) -> f32 {
     let p = p * r + 1.666_666_5e-1;
     let p = p * r + 0.5;
     let e = p * r * r + r + 1.0;
-    // 2^n from its exponent bits (n in [-126, 0]).
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // 2^n from its exponent bits (n in [-126, 0]). The integer n is read from the low
+    // mantissa bits of `shifted` rather than cast (`n as i32` saturates, a scalar compare
+    // and select per element that kept this loop from vectorising: a quarter of the
+    // structure attention's time); the same value, so the same bits.
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
     e * scale
 }
 
@@ -357,6 +438,36 @@ mod tests {
             let baseline = run(Simd::Baseline);
             for &simd in &levels {
                 assert_eq!(run(simd), baseline, "{simd:?}, rows of {row}");
+            }
+        }
+    }
+    /// The exponentials and inverse sums give the normalised softmax and its gradient
+    /// bit for bit, at every vector level.
+    #[test]
+    fn exponentials_and_inverse_sums_equal_the_normalised_softmax() {
+        for row in [1, 9, 16, 49, 1225] {
+            let x: Vec<f32> = (0..row * 12)
+                .map(|i| ((i as u32).wrapping_mul(2654435761) % 20_000) as f32 / 400.0 - 25.0)
+                .collect();
+            let g: Vec<f32> = x.iter().map(|v| (v * 0.37).sin()).collect();
+            let mut want = x.clone();
+            scaled_rows_in_place_at(Simd::Baseline, &mut want, row, 0.7);
+            let mut want_grad = want.clone();
+            scaled_grad_rows_over_output_at(Simd::Baseline, &mut want_grad, &g, row, 0.7);
+            for simd in Simd::supported() {
+                let mut e = x.clone();
+                let mut inv = vec![0.0; 12];
+                scaled_exp_rows_in_place_at(simd, &mut e, row, 0.7, &mut inv);
+                let got: Vec<f32> = e
+                    .chunks(row)
+                    .zip(&inv)
+                    .flat_map(|(e, inv)| e.iter().map(move |v| v * inv))
+                    .collect();
+                assert_eq!(got, want, "{simd:?} softmax, rows of {row}");
+                for ((e, g), inv) in e.chunks_mut(row).zip(g.chunks(row)).zip(&inv) {
+                    scaled_grad_rows_over_exp_at(simd, e, *inv, g, 0.7);
+                }
+                assert_eq!(e, want_grad, "{simd:?} gradient, rows of {row}");
             }
         }
     }

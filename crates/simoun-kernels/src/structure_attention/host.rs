@@ -7,15 +7,20 @@
 
 use crate::host_gemm::{Parallelism, matmul, matmul_strided, matmul_uninit};
 use crate::host_tensor::{written_in_chunks, written_together};
-use crate::softmax::host::{scaled_grad_in_place, scaled_grad_over_output, scaled_in_place};
+use crate::softmax::host::{
+    scaled_exp_in_place, scaled_grad_in_place, scaled_grad_over_exp, scaled_in_place,
+};
 use std::mem::MaybeUninit;
 use std::ops::Range;
 
 /// Query rows per block: a block's scores and map rows (`R x K M` and `R x M` floats,
-/// 235 KB at DMControl's 1225 positions and two key frames) stay in a core's L2 while
+/// 353 KB at DMControl's 1225 positions and two key frames) stay in a core's L2 while
 /// the softmaxes and the weighted sum read them, instead of streaming 6 MB maps through
-/// memory a dozen times per item.
-pub const BLOCK_ROWS: usize = 16;
+/// memory a dozen times per item. 24 is four of the GEMM microkernel's 6 columns, so
+/// the weighted sum `V X_block^T` has no ragged edge; measured against 12, 16, 32 and 48
+/// with `examples/structure_attention.rs` on a 2-core AVX2 machine (16: 0.58 of the GEMM
+/// limit, 24: 0.61, the others lower).
+pub const BLOCK_ROWS: usize = 24;
 
 /// Sizes of one call: queries `[B, D, N]`, keys `[B, K, D, M]`, values `[B, C, M]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,11 +110,13 @@ impl<'a> Item<'a> {
 }
 
 /// Per-thread buffers, none of them map-sized: the item's joined keys `[D, K M]`, a
-/// block's scores (then inner softmaxes, then their gradients) `[R, K M]`, and a block's
-/// rows `[R, M]` (the untracked map, or its gradient).
+/// block's scores (then the inner softmaxes' exponentials, then their gradients)
+/// `[R, K M]` with each softmax's `1 / sum` `[R, K]`, and a block's rows `[R, M]` (the
+/// untracked map, or its gradient).
 struct Scratch {
     joined: Vec<f32>,
     scores: Vec<f32>,
+    inv: Vec<f32>,
     rows: Vec<f32>,
 }
 
@@ -119,6 +126,7 @@ impl Scratch {
         Self {
             joined: vec![0.0; g.key_dim * g.joined()],
             scores: vec![0.0; rows * g.joined()],
+            inv: vec![0.0; rows * g.key_frames],
             rows: vec![0.0; rows * g.keys],
         }
     }
@@ -134,15 +142,16 @@ impl Scratch {
     }
 
     /// The inner softmaxes `softmax_rows(scale Q^T K_j)` of the query rows `rows`, laid
-    /// out `[R, K, M]`: one GEMM of depth `D` against the joined keys, then every
-    /// `M`-long segment normalised.
+    /// out `[R, K, M]` and held as exponentials in `scores` and `1 / sum` per softmax in
+    /// `inv` (the softmax is their product, multiplied where it is read): one GEMM of
+    /// depth `D` against the joined keys, then every `M`-long segment exponentiated.
     fn inner_softmaxes(
         &mut self,
         g: &StructureGeometry,
         item: &Item,
         rows: &Range<usize>,
         scale: f32,
-    ) -> &mut [f32] {
+    ) {
         let (n, joined) = (g.queries, g.joined());
         let p = &mut self.scores[..rows.len() * joined];
         // `Q^T` of the block read transposed through its strides.
@@ -156,35 +165,36 @@ impl Scratch {
             (joined, 1),
             Parallelism::None,
         );
-        scaled_in_place(p, g.keys, scale);
-        p
+        scaled_exp_in_place(p, g.keys, scale, &mut self.inv[..rows.len() * g.key_frames]);
     }
 }
 
-/// `X` rows from a block's inner softmaxes `p` `[R, K, M]`: their sum over the key frames,
-/// then the outer softmax, or the division by `K` when `mean`. Every element of `x` is
-/// written.
+/// `X` rows from a block's inner softmaxes (exponentials `e` `[R, K, M]`, inverse sums
+/// `inv` `[R, K]`): their sum over the key frames, then the outer softmax, or the
+/// division by `K` when `mean`. Every element of `x` is written.
 fn structure_rows<'x>(
     g: &StructureGeometry,
-    p: &[f32],
+    e: &[f32],
+    inv: &[f32],
     x: &'x mut [MaybeUninit<f32>],
     mean: bool,
 ) -> &'x mut [f32] {
-    let m = g.keys;
-    for (x, p) in x.chunks_mut(m).zip(p.chunks(g.joined())) {
-        for (slot, first) in x.iter_mut().zip(&p[..m]) {
-            slot.write(*first);
+    let (m, k) = (g.keys, g.key_frames);
+    for ((x, e), inv) in x.chunks_mut(m).zip(e.chunks(g.joined())).zip(inv.chunks(k)) {
+        for (slot, first) in x.iter_mut().zip(&e[..m]) {
+            slot.write(first * inv[0]);
+        }
+        // SAFETY: every element was written just above; `MaybeUninit<f32>` has `f32`'s
+        // layout.
+        let x = unsafe { &mut *(std::ptr::from_mut(x) as *mut [f32]) };
+        for (e, inv) in e.chunks(m).zip(inv).skip(1) {
+            x.iter_mut().zip(e).for_each(|(x, e)| *x += e * inv);
         }
     }
-    // SAFETY: every element was written just above; `MaybeUninit<f32>` has `f32`'s layout.
+    // SAFETY: every row was written above; `MaybeUninit<f32>` has `f32`'s layout.
     let x = unsafe { &mut *(std::ptr::from_mut(x) as *mut [f32]) };
-    for (x, p) in x.chunks_mut(m).zip(p.chunks(g.joined())) {
-        for p in p.chunks(m).skip(1) {
-            x.iter_mut().zip(p).for_each(|(x, p)| *x += p);
-        }
-    }
     if mean {
-        let inv = 1.0 / g.key_frames as f32;
+        let inv = 1.0 / k as f32;
         x.iter_mut().for_each(|x| *x *= inv);
     } else {
         scaled_in_place(x, m, 1.0);
@@ -227,6 +237,7 @@ pub fn forward(
             s.inner_softmaxes(g, &item, &rows, scale);
             let Scratch {
                 scores,
+                inv,
                 rows: x_rows,
                 ..
             } = s;
@@ -239,7 +250,7 @@ pub fn forward(
                         as *mut [MaybeUninit<f32>])
                 },
             };
-            let x = structure_rows(g, scores, x_slots, mean);
+            let x = structure_rows(g, scores, inv, x_slots, mean);
             matmul_strided(
                 (g.channels, rows.len(), m),
                 &mut out[rows.start..],
@@ -326,13 +337,18 @@ pub fn backward(
             s.inner_softmaxes(g, &item, &rows, scale);
             let Scratch {
                 scores: ds,
+                inv,
                 rows: dz,
                 ..
             } = s;
             let ds = &mut ds[..r * joined];
-            for (p, dz) in ds.chunks_mut(joined).zip(dz.chunks(m)) {
-                for p in p.chunks_mut(m) {
-                    scaled_grad_over_output(p, dz, m, scale);
+            let rows_of = ds
+                .chunks_mut(joined)
+                .zip(dz.chunks(m))
+                .zip(inv.chunks(g.key_frames));
+            for ((e, dz), inv) in rows_of {
+                for (e, inv) in e.chunks_mut(m).zip(inv) {
+                    scaled_grad_over_exp(e, *inv, dz, scale);
                 }
             }
             // dK (joined) += Q_block dS; dQ_block = sum_j K_j dS_j^T.
