@@ -48,19 +48,32 @@ pub fn direct_kernels_available() -> bool {
 
 use crate::cpu::{Simd, has_avx512 as cpu_has_avx512};
 
+/// Whether the direct forward kernel beats the GEMM paths for a convolution of `stride`
+/// on this CPU: with AVX-512 always; with AVX2 only for strides above 1, where the GEMM
+/// path pays for an im2col (`examples/conv_layers.rs` on a 2-core AVX2 machine at batch
+/// 32: the encoder's stride-2 layers 14-20% faster direct, its stride-1 layers 10%
+/// slower, forward and input gradient, than the shifted GEMMs).
+fn direct_wins(stride: usize) -> bool {
+    match Simd::detected() {
+        Simd::Avx512 => true,
+        Simd::Avx2 => stride > 1,
+        Simd::Baseline => false,
+    }
+}
+
 /// Whether the forward pass of `g` runs here (the weight gradient asks this too, and
 /// whole vectors of output channels, [`weight_grad_applies`]).
 pub(super) fn applies(g: &ConvGeometry) -> bool {
-    g.direct && direct_kernels_available() && shape_fits(g)
+    g.direct && direct_wins(g.stride) && shape_fits(g)
 }
 
 /// Whether the input gradient of `g` runs here (stride 1: as the forward pass of its
-/// transpose).
+/// transpose, a stride-1 convolution).
 pub(super) fn input_grad_applies(g: &ConvGeometry) -> bool {
     g.stride == 1
         && g.padding == 0
         && g.direct
-        && direct_kernels_available()
+        && direct_wins(1)
         && shape_fits(&input_grad::transposed(g))
 }
 
@@ -318,6 +331,26 @@ mod tests {
         );
         assert!(shape_fits(&geometry(3, (9, 9), 32, 3, 1)));
         assert!(shape_fits(&geometry(9, (84, 84), 32, 3, 2)));
+    }
+
+    /// The dispatch follows the measurement: every direct pass with AVX-512, only the
+    /// strided forward with AVX2 alone, none without either.
+    #[test]
+    fn the_direct_kernels_run_where_they_win() {
+        let (strided, unit) = (
+            geometry(9, (84, 84), 32, 3, 2),
+            geometry(32, (41, 41), 32, 3, 1),
+        );
+        let level = Simd::detected();
+        eprintln!("vector level here: {level:?}");
+        assert_eq!(applies(&strided), level != Simd::Baseline);
+        assert_eq!(applies(&unit), level == Simd::Avx512);
+        assert_eq!(input_grad_applies(&unit), level == Simd::Avx512);
+        let gemms_only = ConvGeometry {
+            direct: false,
+            ..strided
+        };
+        assert!(!applies(&gemms_only), "`direct_kernels = false` is obeyed");
     }
 
     /// Phase planes hold every `s`-th pixel from their offset, zeros past the edge.
