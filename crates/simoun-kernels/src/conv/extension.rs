@@ -35,35 +35,30 @@ pub trait HostConvOps: Backend {
     ) -> FloatTensor<Self>;
 }
 
-#[cfg(feature = "flex")]
-impl HostConvOps for burn::backend::Flex {
-    fn host_conv2d(
-        x: FloatTensor<Self>,
-        weight: FloatTensor<Self>,
-        bias: FloatTensor<Self>,
-        stride: usize,
-        padding: usize,
-        relu: bool,
-        direct: bool,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu, direct)
-    }
+/// The same host forward for each CPU backend.
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+macro_rules! host_conv_for {
+    ($backend:ty) => {
+        impl HostConvOps for $backend {
+            fn host_conv2d(
+                x: FloatTensor<Self>,
+                weight: FloatTensor<Self>,
+                bias: FloatTensor<Self>,
+                stride: usize,
+                padding: usize,
+                relu: bool,
+                direct: bool,
+            ) -> FloatTensor<Self> {
+                forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu, direct)
+            }
+        }
+    };
 }
 
+#[cfg(feature = "flex")]
+host_conv_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
-impl HostConvOps for burn::backend::NdArray {
-    fn host_conv2d(
-        x: FloatTensor<Self>,
-        weight: FloatTensor<Self>,
-        bias: FloatTensor<Self>,
-        stride: usize,
-        padding: usize,
-        relu: bool,
-        direct: bool,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias, stride, padding, relu, direct)
-    }
-}
+host_conv_for!(burn::backend::NdArray);
 
 /// The forward pass on any backend that can lend its buffers.
 fn forward_on_host<B: HostRead>(

@@ -27,27 +27,26 @@ pub trait HostDenseOps: Backend {
     ) -> FloatTensor<Self>;
 }
 
-#[cfg(feature = "flex")]
-impl HostDenseOps for burn::backend::Flex {
-    fn host_dense(
-        x: FloatTensor<Self>,
-        weight: FloatTensor<Self>,
-        bias: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias)
-    }
+/// The same host forward for each CPU backend.
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+macro_rules! host_dense_for {
+    ($backend:ty) => {
+        impl HostDenseOps for $backend {
+            fn host_dense(
+                x: FloatTensor<Self>,
+                weight: FloatTensor<Self>,
+                bias: FloatTensor<Self>,
+            ) -> FloatTensor<Self> {
+                forward_on_host::<Self>(&x, &weight, &bias)
+            }
+        }
+    };
 }
 
+#[cfg(feature = "flex")]
+host_dense_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
-impl HostDenseOps for burn::backend::NdArray {
-    fn host_dense(
-        x: FloatTensor<Self>,
-        weight: FloatTensor<Self>,
-        bias: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x, &weight, &bias)
-    }
-}
+host_dense_for!(burn::backend::NdArray);
 
 fn forward_on_host<B: HostRead>(
     x: &FloatTensor<B>,

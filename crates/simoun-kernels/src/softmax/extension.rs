@@ -24,19 +24,22 @@ pub trait HostSoftmaxOps: Backend {
     fn host_softmax_last(x: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
-#[cfg(feature = "flex")]
-impl HostSoftmaxOps for burn::backend::Flex {
-    fn host_softmax_last(x: FloatTensor<Self>) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x)
-    }
+/// The same host forward for each CPU backend.
+#[cfg(any(feature = "flex", feature = "ndarray"))]
+macro_rules! host_softmax_for {
+    ($backend:ty) => {
+        impl HostSoftmaxOps for $backend {
+            fn host_softmax_last(x: FloatTensor<Self>) -> FloatTensor<Self> {
+                forward_on_host::<Self>(&x)
+            }
+        }
+    };
 }
 
+#[cfg(feature = "flex")]
+host_softmax_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
-impl HostSoftmaxOps for burn::backend::NdArray {
-    fn host_softmax_last(x: FloatTensor<Self>) -> FloatTensor<Self> {
-        forward_on_host::<Self>(&x)
-    }
-}
+host_softmax_for!(burn::backend::NdArray);
 
 /// The length of the last dimension.
 fn row(shape: &Shape) -> usize {
