@@ -90,7 +90,7 @@ macro_rules! per_level {
 }
 pub(crate) use per_level;
 
-/// Whether the CPU has AVX-512F (the direct conv kernels need it).
+/// Whether the CPU has AVX-512F (the direct weight gradient needs it).
 pub(crate) fn has_avx512() -> bool {
     Simd::Avx512.is_supported()
 }

@@ -137,7 +137,7 @@ pub(crate) unsafe fn written_in_chunks<S>(
     v
 }
 
-/// [`written_in_chunks`] for `N` outputs at once: buffer `i` holds `lens[i]` floats in
+/// `written_in_chunks` for `N` outputs at once: buffer `i` holds `lens[i]` floats in
 /// chunks of `chunk_lens[i]` (the last one shorter), and `fill(scratch, index, chunks)`
 /// writes chunk `index` of every buffer, so an op that produces several tensors (a
 /// parameter and its moments, an output and its attention weights) writes each element

@@ -2,7 +2,7 @@
 //! extension with our own backward, and dispatch functions that run burn's ops on every
 //! other backend.
 //!
-//! - [`conv`]: valid and padded convolutions (direct AVX-512 kernels, GEMM paths), ReLU
+//! - [`conv`]: valid and padded convolutions (direct AVX-512 and AVX2 kernels, GEMM paths), ReLU
 //!   fused;
 //! - [`dense`]: the FC layer; [`softmax`]: rows; [`attention`]: `V softmax(s Q^T K)^T`;
 //! - [`structure_attention`]: Eq. 4-5's `X = softmax(sum_j softmax(Q^T K_j))` and `V X^T`;

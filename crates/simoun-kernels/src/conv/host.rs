@@ -1,5 +1,5 @@
 //! The convolution on raw `f32` buffers, images in parallel: im2col + a GEMM, except the
-//! forward pass of stride-1 unpadded ones, shifted GEMMs on the image ([`super::shifted`]).
+//! forward pass of stride-1 unpadded ones, shifted GEMMs on the image (`conv::shifted`).
 //!
 //! Layout is NCHW for activations and `[out, in, k, k]` for weights. One image's columns
 //! are `[in * k * k, h_out * w_out]`, row-major, so the forward pass is `W [out, in k k] x
@@ -35,7 +35,8 @@ pub struct ConvGeometry {
     pub stride: usize,
     /// Zeros added on every side of the input.
     pub padding: usize,
-    /// Whether the direct kernels may run (they also need AVX-512 and a fitting shape);
+    /// Whether the direct kernels may run (they also need AVX-512, or AVX2 for a strided
+    /// forward, and a fitting shape);
     /// off, the GEMM paths run: the choice a [`super::ConvChoice`] carries.
     pub direct: bool,
 }

@@ -2,8 +2,9 @@
 //!
 //! On the CPU backends (flex, ndarray) the convolution and both of its gradients run on
 //! host buffers ([`host`]), hooked into burn through a backend extension ([`extension`]):
-//! direct AVX-512 kernels (`direct`) where the CPU has them and the shape suits them,
-//! shifted GEMMs on the image for stride-1 forwards (`shifted`), im2col + GEMM otherwise.
+//! direct kernels (`direct`: AVX-512, or AVX2 for strided layers) where they win and the
+//! shape suits them, shifted GEMMs on the image for stride-1 forwards (`shifted`),
+//! im2col + GEMM otherwise.
 //! Elsewhere (GPU backends, libtorch) burn's own `conv2d` runs. All give the same numbers
 //! within float rounding (tests/conv.rs).
 
@@ -41,8 +42,8 @@ pub enum ConvImplementation {
 pub struct ConvChoice {
     /// Host op or burn's.
     pub implementation: ConvImplementation,
-    /// The host op's direct AVX-512 kernels where the CPU has them (off: its GEMM paths,
-    /// what CPUs without AVX-512 run).
+    /// The host op's direct kernels where they win on this CPU (off: its GEMM paths, what
+    /// CPUs without AVX-512 or AVX2 run).
     pub direct_kernels: bool,
 }
 
