@@ -47,15 +47,6 @@ impl Simd {
             Self::Baseline => true,
         }
     }
-
-    /// The level's name, as the benches print it.
-    pub(crate) fn name(self) -> &'static str {
-        match self {
-            Self::Avx512 => "avx512",
-            Self::Avx2 => "avx2+fma",
-            Self::Baseline => "baseline",
-        }
-    }
 }
 
 /// Defines `fn $name(simd: Simd, args..)`: the `#[inline(always)]` function `$inner`
@@ -93,9 +84,4 @@ pub(crate) use per_level;
 /// Whether the CPU has AVX-512F (the direct weight gradient needs it).
 pub(crate) fn has_avx512() -> bool {
     Simd::Avx512.is_supported()
-}
-
-/// The name of the vector level the host kernels run at here, for benches and logs.
-pub fn simd_level() -> &'static str {
-    Simd::detected().name()
 }

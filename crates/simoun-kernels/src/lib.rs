@@ -15,7 +15,6 @@ pub mod attention;
 pub mod blend;
 pub mod conv;
 mod cpu;
-pub use cpu::simd_level;
 pub mod dense;
 pub mod host_gemm;
 pub mod host_tensor;

@@ -77,13 +77,13 @@ impl Progress {
     /// The one line that tells the run's length from its first updates (random steps and
     /// start-up are much faster or slower than training, so no earlier figure says it).
     fn expect(&mut self, env_step: u64) {
-        let Some((since, _)) = self.first_update else {
+        let Some((since, _)) = self.first_update.filter(|_| !self.expected_printed) else {
             return;
         };
         let measured = self.updates.saturating_sub(1);
         let ready =
             measured >= EXPECT_AFTER_UPDATES || (measured >= 1 && since.elapsed() >= EXPECT_WITHIN);
-        if self.expected_printed || !ready {
+        if !ready {
             return;
         }
         let Some(left) = self.seconds_left(env_step) else {

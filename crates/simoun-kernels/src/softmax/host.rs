@@ -96,8 +96,9 @@ pub(crate) fn scaled_exp_in_place(rows: &mut [f32], row: usize, scale: f32, inv:
     scaled_exp_rows_in_place_at(Simd::detected(), rows, row, scale, inv);
 }
 
-/// The gradient `scale y (grad - sum(grad y))` written over one row of the softmax `y = e inv` held as
-/// [`scaled_exp_in_place`] left it: `e <- scale (e inv) (grad - sum(grad e inv))`.
+/// The gradient `scale y (grad - sum(grad y))` written over one row of the softmax
+/// `y = e inv` held as [`scaled_exp_in_place`] left it:
+/// `e <- scale (e inv) (grad - sum(grad e inv))`.
 pub(crate) fn scaled_grad_over_exp(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) {
     assert_eq!(
         e.len(),
@@ -234,18 +235,7 @@ fn scaled_grad_rows_in_place(grad: &mut [f32], y: &[f32], row: usize, scale: f32
 /// sum(grad e inv))`, the same bits as normalising first.
 #[inline(always)]
 fn scaled_grad_rows_over_exp(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) {
-    let dot = {
-        let mut lanes = [0.0f32; PARTS];
-        let (chunks_e, rest_e) = e.as_chunks::<PARTS>();
-        let (chunks_g, rest_g) = grad.as_chunks::<PARTS>();
-        for (ce, cg) in chunks_e.iter().zip(chunks_g) {
-            for ((l, x), y) in lanes.iter_mut().zip(ce).zip(cg) {
-                *l += (x * inv) * y;
-            }
-        }
-        let rest: f32 = rest_e.iter().zip(rest_g).map(|(x, y)| (x * inv) * y).sum();
-        lanes.iter().sum::<f32>() + rest
-    };
+    let dot = lane_dot_scaled(e, inv, grad);
     for (e, g) in e.iter_mut().zip(grad) {
         *e = (*e * inv) * (scale * (*g - dot));
     }
@@ -254,15 +244,27 @@ fn scaled_grad_rows_over_exp(e: &mut [f32], inv: f32, grad: &[f32], scale: f32) 
 /// `sum(a b)` in [`PARTS`] independent lanes.
 #[inline(always)]
 fn lane_dot(a: &[f32], b: &[f32]) -> f32 {
+    // `x * 1.0` is `x` exactly, so this is the plain dot product bit for bit.
+    lane_dot_scaled(a, 1.0, b)
+}
+
+/// `sum((a scale_a) b)` in [`PARTS`] independent lanes, each `a` scaled before its
+/// product (the dot product of a softmax held as exponentials and `1 / sum`).
+#[inline(always)]
+fn lane_dot_scaled(a: &[f32], scale_a: f32, b: &[f32]) -> f32 {
     let mut lanes = [0.0f32; PARTS];
     let (chunks_a, rest_a) = a.as_chunks::<PARTS>();
     let (chunks_b, rest_b) = b.as_chunks::<PARTS>();
     for (ca, cb) in chunks_a.iter().zip(chunks_b) {
         for ((l, x), y) in lanes.iter_mut().zip(ca).zip(cb) {
-            *l += x * y;
+            *l += (x * scale_a) * y;
         }
     }
-    let rest: f32 = rest_a.iter().zip(rest_b).map(|(x, y)| x * y).sum();
+    let rest: f32 = rest_a
+        .iter()
+        .zip(rest_b)
+        .map(|(x, y)| (x * scale_a) * y)
+        .sum();
     lanes.iter().sum::<f32>() + rest
 }
 

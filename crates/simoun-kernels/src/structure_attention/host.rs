@@ -179,20 +179,19 @@ fn structure_rows<'x>(
     x: &'x mut [MaybeUninit<f32>],
     mean: bool,
 ) -> &'x mut [f32] {
-    let (m, k) = (g.keys, g.key_frames);
-    for ((x, e), inv) in x.chunks_mut(m).zip(e.chunks(g.joined())).zip(inv.chunks(k)) {
+    let (m, k, joined) = (g.keys, g.key_frames, g.joined());
+    for ((x, e), inv) in x.chunks_mut(m).zip(e.chunks(joined)).zip(inv.chunks(k)) {
         for (slot, first) in x.iter_mut().zip(&e[..m]) {
             slot.write(first * inv[0]);
-        }
-        // SAFETY: every element was written just above; `MaybeUninit<f32>` has `f32`'s
-        // layout.
-        let x = unsafe { &mut *(std::ptr::from_mut(x) as *mut [f32]) };
-        for (e, inv) in e.chunks(m).zip(inv).skip(1) {
-            x.iter_mut().zip(e).for_each(|(x, e)| *x += e * inv);
         }
     }
     // SAFETY: every row was written above; `MaybeUninit<f32>` has `f32`'s layout.
     let x = unsafe { &mut *(std::ptr::from_mut(x) as *mut [f32]) };
+    for ((x, e), inv) in x.chunks_mut(m).zip(e.chunks(joined)).zip(inv.chunks(k)) {
+        for (e, inv) in e.chunks(m).zip(inv).skip(1) {
+            x.iter_mut().zip(e).for_each(|(x, e)| *x += e * inv);
+        }
+    }
     if mean {
         let inv = 1.0 / k as f32;
         x.iter_mut().for_each(|x| *x *= inv);
@@ -352,10 +351,9 @@ pub fn backward(
                 }
             }
             // dK (joined) += Q_block dS; dQ_block = sum_j K_j dS_j^T.
-            let dk = &mut dk_joined[..];
             matmul(
                 (d, joined, r),
-                dk,
+                dk_joined,
                 rows.start > 0,
                 &item.q[rows.start..],
                 (n, 1),
