@@ -143,10 +143,25 @@ impl SprAgent {
         if random {
             return self.rng.random_range(0..self.actions);
         }
+        self.greedy(stack, !evaluation)
+    }
+
+    /// The evaluation's action for `stack`: epsilon-greedy with `eval_epsilon` on the
+    /// mean weights (noise off), every draw from `explore` (an evaluation episode's own
+    /// generator, so that evaluating leaves the agent's draws as they were).
+    pub fn act_evaluation(&self, stack: &[u8], explore: &mut impl Rng) -> usize {
+        if explore.random::<f64>() < self.config.eval_epsilon {
+            return explore.random_range(0..self.actions);
+        }
+        self.greedy(stack, false)
+    }
+
+    /// The action of the highest expected value for `stack`, with the current noise draw
+    /// or the mean weights.
+    fn greedy(&self, stack: &[u8], noisy: bool) -> usize {
         let nets = self.nets.clone().no_grad();
         let latent = nets.latent(self.frames_tensor(stack, 1));
-        let noise = (!evaluation).then_some(&self.noise);
-        let q = self.q_values(&nets, latent, noise);
+        let q = self.q_values(&nets, latent, noisy.then_some(&self.noise));
         argmax(&q[..self.actions])
     }
 

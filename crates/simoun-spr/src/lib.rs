@@ -10,6 +10,7 @@
 //! - [`config`]: the hyperparameters;
 //! - [`sequence_replay`]: the replay of frames, actions, rewards and episode ends that
 //!   gives each sample its `K + 1` stacks, its n-step target and its priority;
+//! - [`frame_history`]: the stack the agent acts on while it plays;
 //! - [`networks`]: the online networks;
 //! - [`agent`]: acting and the update;
 //! - [`snapshot`]: the agent's whole state for a checkpoint.
@@ -17,6 +18,7 @@
 pub mod agent;
 pub mod config;
 pub mod error;
+pub mod frame_history;
 pub mod networks;
 pub mod sequence_replay;
 pub mod snapshot;
@@ -24,6 +26,7 @@ pub mod snapshot;
 pub use agent::{SprAgent, SprLosses};
 pub use config::SprConfig;
 pub use error::SprError;
+pub use frame_history::FrameHistory;
 pub use networks::{SprNetworks, SprNetworksConfig};
 pub use sequence_replay::{SequenceReplay, SprBatch};
 pub use snapshot::SprSnapshot;

@@ -164,6 +164,15 @@ impl SequenceReplay {
         Ok(())
     }
 
+    /// Marks the last stored step as an episode's end (a run stopped inside a game: the
+    /// resumed run starts a new one, so no stack or return may reach across). No step
+    /// drawable yet depends on it.
+    pub fn end_last(&mut self) {
+        if let Some(end) = self.ends.last_mut() {
+            *end = true;
+        }
+    }
+
     /// The stack at step `t` into `out` (`stack x frame_len` bytes): frames `t - stack + 1
     /// ... t`, a frame zero when it is before the first step or before an end at any step
     /// from it to `t - 1`.

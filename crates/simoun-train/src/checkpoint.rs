@@ -178,6 +178,31 @@ pub fn save(
     state: &TrainState,
     save_replay: impl FnOnce(&Path) -> Result<(), simoun_replay::ReplayError>,
 ) -> Result<(), CheckpointError> {
+    let bytes = encode_state(state).map_err(|reason| CheckpointError::Format {
+        path: run_dir.join("checkpoint.new").join("state.bin"),
+        reason,
+    })?;
+    let c = &state.config;
+    save_files(
+        run_dir,
+        &bytes,
+        c.keep_previous_checkpoint,
+        c.keep_checkpoint_weights.then_some(state.env_step),
+        |path| save_replay(path).map_err(CheckpointError::from),
+    )
+}
+
+/// Writes a checkpoint directory of `state_bytes` (its `state.bin`) and the replay (via
+/// `save_replay`) as `checkpoint.new/` and swaps it in by renames; `keep_previous` keeps
+/// the one it replaces as `checkpoint.old`, and `keep_weights_at` (an env step) keeps
+/// `state.bin` under `checkpoints/`. Every algorithm's checkpoint goes through here.
+pub(crate) fn save_files(
+    run_dir: &Path,
+    state_bytes: &[u8],
+    keep_previous: bool,
+    keep_weights_at: Option<u64>,
+    save_replay: impl FnOnce(&Path) -> Result<(), CheckpointError>,
+) -> Result<(), CheckpointError> {
     let new = run_dir.join("checkpoint.new");
     let current = run_dir.join("checkpoint");
     let old = run_dir.join("checkpoint.old");
@@ -186,11 +211,7 @@ pub fn save(
     }
     std::fs::create_dir_all(&new).map_err(io(&new))?;
     let state_path = new.join("state.bin");
-    let bytes = encode_state(state).map_err(|reason| CheckpointError::Format {
-        path: state_path.clone(),
-        reason,
-    })?;
-    std::fs::write(&state_path, bytes).map_err(io(&state_path))?;
+    std::fs::write(&state_path, state_bytes).map_err(io(&state_path))?;
     pause_for_tests();
     let replay_path = new.join("replay.bin");
     fail_for_tests(&replay_path)?;
@@ -204,11 +225,11 @@ pub fn save(
     }
     pause_for_tests();
     std::fs::rename(&new, &current).map_err(io(&new))?;
-    if old.exists() && !state.config.keep_previous_checkpoint {
+    if old.exists() && !keep_previous {
         std::fs::remove_dir_all(&old).map_err(io(&old))?;
     }
-    if state.config.keep_checkpoint_weights {
-        keep_weights(run_dir, &current, state.env_step)?;
+    if let Some(env_step) = keep_weights_at {
+        keep_weights(run_dir, &current, env_step)?;
     }
     Ok(())
 }
@@ -316,13 +337,13 @@ pub fn encode_state(state: &TrainState) -> Result<Vec<u8>, String> {
     };
     let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard())
         .map_err(|e| e.to_string())?;
-    Ok(framed(CHECKPOINT_VERSION, &body))
+    Ok(framed(MAGIC, CHECKPOINT_VERSION, &body))
 }
 
-/// `body` behind the header: magic, `version`, length and CRC-32.
-fn framed(version: u32, body: &[u8]) -> Vec<u8> {
+/// `body` behind the header: `magic`, `version`, length and CRC-32.
+pub(crate) fn framed(magic: [u8; 8], version: u32, body: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(HEADER_LEN + body.len());
-    bytes.extend_from_slice(&MAGIC);
+    bytes.extend_from_slice(&magic);
     bytes.extend_from_slice(&version.to_le_bytes());
     bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&crc32fast::hash(body).to_le_bytes());
@@ -330,8 +351,51 @@ fn framed(version: u32, body: &[u8]) -> Vec<u8> {
     bytes
 }
 
+/// The version and payload of framed bytes whose magic was checked: the length and the
+/// CRC-32 must match the header's.
+pub(crate) fn unframed(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
+    if bytes.len() < HEADER_LEN {
+        return Err(format!(
+            "truncated: {} bytes, shorter than the header",
+            bytes.len()
+        ));
+    }
+    let field = |at: usize, n: usize| &bytes[at..at + n];
+    let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+    let len = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+    let crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
+    let body = &bytes[HEADER_LEN..];
+    if body.len() as u64 != len {
+        return Err(format!(
+            "truncated or padded: the header announces {len} payload bytes, the file holds {}",
+            body.len()
+        ));
+    }
+    if crc32fast::hash(body) != crc {
+        return Err("damaged: the payload's CRC-32 does not match the header's".to_string());
+    }
+    Ok((version, body))
+}
+
+/// Whether the checkpoint directory `dir` is an SPR run's (its `state.bin` begins with
+/// SPR's magic).
+pub fn is_spr(dir: &Path) -> bool {
+    let mut magic = [0u8; 8];
+    std::fs::File::open(dir.join("state.bin"))
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+        .is_ok()
+        && magic == crate::spr_checkpoint::SPR_MAGIC
+}
+
 /// Reads `state.bin`'s bytes; the error says what is wrong with them.
 pub fn decode_state(bytes: &[u8]) -> Result<TrainState, String> {
+    if bytes.starts_with(&crate::spr_checkpoint::SPR_MAGIC) {
+        return Err(
+            "an SPR run's checkpoint (algorithm = \"spr\"): `simoun train --resume` continues \
+             it; eval and analyze read SAC runs only"
+                .to_string(),
+        );
+    }
     if bytes.len() < HEADER_LEN || bytes[..8] != MAGIC {
         // Format 1 began with bincode's varint 1 and had no magic.
         return Err(if bytes.first() == Some(&1) {
@@ -345,24 +409,11 @@ pub fn decode_state(bytes: &[u8]) -> Result<TrainState, String> {
             "not a simoun checkpoint (no SIMOUNCK header)".to_string()
         });
     }
-    let field = |at: usize, n: usize| &bytes[at..at + n];
-    let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+    let (version, body) = unframed(bytes)?;
     if version != CHECKPOINT_VERSION && version != 2 {
         return Err(format!(
             "checkpoint format {version}, but this build reads formats 2 and {CHECKPOINT_VERSION}"
         ));
-    }
-    let len = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
-    let crc = u32::from_le_bytes(field(20, 4).try_into().expect("4 bytes"));
-    let body = &bytes[HEADER_LEN..];
-    if body.len() as u64 != len {
-        return Err(format!(
-            "truncated or padded: the header announces {len} payload bytes, the file holds {}",
-            body.len()
-        ));
-    }
-    if crc32fast::hash(body) != crc {
-        return Err("damaged: the payload's CRC-32 does not match the header's".to_string());
     }
     let decoded = if version == 2 {
         bincode::serde::decode_from_slice::<PayloadV2, _>(body, bincode::config::standard())
@@ -455,7 +506,7 @@ mod tests {
             agent: state.agent.clone(),
         };
         let body = bincode::serde::encode_to_vec(&payload, bincode::config::standard()).unwrap();
-        let loaded = decode_state(&framed(CHECKPOINT_VERSION, &body)).unwrap();
+        let loaded = decode_state(&framed(MAGIC, CHECKPOINT_VERSION, &body)).unwrap();
         assert!(!loaded.config.eval_video, "a missing key takes its default");
         assert_eq!(loaded.config.agent, state.config.agent);
     }
@@ -566,7 +617,7 @@ mod tests {
             bincode::config::standard(),
         )
         .unwrap();
-        let loaded = decode_state(&framed(2, &body)).unwrap();
+        let loaded = decode_state(&framed(MAGIC, 2, &body)).unwrap();
         assert_eq!(loaded.version, 2);
         assert!(loaded.agent.generators.is_empty());
         assert_eq!(loaded.agent.modules, a.modules);

@@ -12,6 +12,7 @@ use simoun_envs::gym::{
 };
 use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
+use simoun_spr::SprConfig;
 use std::path::{Path, PathBuf};
 
 /// What the agent observes.
@@ -56,10 +57,32 @@ impl DistractionConfig {
     }
 }
 
+/// The learning algorithm of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// SAC (continuous, or discrete for Atari) with the `[agent]` table: Simoun and its
+    /// SAC baselines.
+    #[default]
+    Sac,
+    /// SPR (Schwarzer et al. 2021) with the `[spr]` table, on Atari only: the baseline of
+    /// Table A6 (`--agent spr`). The `[agent]` table is not used.
+    Spr,
+}
+
+impl Algorithm {
+    fn is_sac(&self) -> bool {
+        *self == Self::Sac
+    }
+}
+
 /// A training run's configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
+    /// The learning algorithm: `sac` (default) or `spr`.
+    #[serde(default, skip_serializing_if = "Algorithm::is_sac")]
+    pub algorithm: Algorithm,
     /// Task name.
     pub task: String,
     /// Seed of everything random in the run.
@@ -146,6 +169,10 @@ pub struct TrainConfig {
     pub deterministic: bool,
     /// The agent.
     pub agent: AgentConfig,
+    /// SPR's settings (used when `algorithm = "spr"`; absent: SPR's defaults). The run's
+    /// `batch_size`, `init_transitions` and `eval_epsilon` must equal their copies here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spr: Option<SprConfig>,
 }
 
 /// A config that cannot be used, naming the key and what was expected.
@@ -222,6 +249,7 @@ impl TrainConfig {
             reason: e.to_string(),
         })?;
         Ok(Self {
+            algorithm: Algorithm::Sac,
             task: info.name.into(),
             seed: 1,
             observation: ObservationMode::Pixels,
@@ -252,6 +280,7 @@ impl TrainConfig {
             keep_checkpoint_weights: false,
             deterministic: false,
             agent: AgentConfig::simoun_dmc(3, 84),
+            spr: None,
         })
     }
 
@@ -269,6 +298,7 @@ impl TrainConfig {
             e.tanh = false;
         }
         Self {
+            algorithm: Algorithm::Sac,
             task: DRIVING.into(),
             seed: 1,
             observation: ObservationMode::Pixels,
@@ -299,6 +329,7 @@ impl TrainConfig {
             keep_checkpoint_weights: false,
             deterministic: false,
             agent,
+            spr: None,
         }
     }
 
@@ -661,6 +692,15 @@ impl TrainConfig {
         if let Some(m) = first_repeat(&self.eval_modes) {
             return bad("eval_modes", &format!("`{m}` is listed twice"));
         }
+        if self.algorithm == Algorithm::Spr {
+            return self.validate_spr();
+        }
+        if self.spr.is_some() {
+            return bad(
+                "spr",
+                "the [spr] table is SPR's: set algorithm = \"spr\" (--agent spr) or remove it",
+            );
+        }
         if self.observation == ObservationMode::Pixels {
             let crops = self.agent.rl_augmentation == simoun_sac::RlAugmentation::Crop
                 || self.agent.augmentation == simoun_losses::Augmentation::Crop;
@@ -698,6 +738,101 @@ impl TrainConfig {
 }
 
 impl TrainConfig {
+    /// SPR's settings of this run: the `[spr]` table, or SPR's defaults.
+    pub fn spr_config(&self) -> SprConfig {
+        self.spr.clone().unwrap_or_default()
+    }
+
+    /// An SPR run's checks: an Atari task, a valid `[spr]` table, and the run's copies of
+    /// its batch size, learning start and evaluation epsilon equal to the table's.
+    fn validate_spr(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                reason,
+            })
+        };
+        if !self.is_atari() {
+            return bad(
+                "algorithm",
+                format!(
+                    "SPR runs on Atari games (task atari-GAME), not on `{}`",
+                    self.task
+                ),
+            );
+        }
+        let spr = self
+            .spr_config()
+            .validated()
+            .map_err(|e| ConfigError::Invalid {
+                key: "spr".into(),
+                reason: e.to_string(),
+            })?;
+        let copies = [
+            (
+                "batch_size",
+                "spr.batch_size",
+                self.batch_size as f64,
+                spr.batch_size as f64,
+            ),
+            (
+                "init_transitions",
+                "spr.min_steps_learn",
+                self.init_transitions as f64,
+                spr.min_steps_learn as f64,
+            ),
+            (
+                "eval_epsilon",
+                "spr.eval_epsilon",
+                self.eval_epsilon,
+                spr.eval_epsilon,
+            ),
+        ];
+        for (key, copy, run, table) in copies {
+            if run != table {
+                return bad(
+                    key,
+                    format!(
+                        "is {run} but {copy} is {table}: an SPR run reads the [spr] table, so \
+                         set both to the value you mean"
+                    ),
+                );
+            }
+        }
+        if (self.replay_capacity as u64) < self.total_env_steps {
+            return bad(
+                "replay_capacity",
+                format!(
+                    "SPR's replay keeps every step of the run: at least total_env_steps ({}), \
+                     got {}",
+                    self.total_env_steps, self.replay_capacity
+                ),
+            );
+        }
+        if self.action_repeat != 1 {
+            return bad(
+                "action_repeat",
+                "must be 1 for SPR: the Atari env's frame skip is the repeat".into(),
+            );
+        }
+        if self.atari.screen_size < 36 {
+            return bad(
+                "atari.screen_size",
+                format!(
+                    "SPR's encoder (three convolutions) needs frames of at least 36 pixels, got {}",
+                    self.atari.screen_size
+                ),
+            );
+        }
+        if self.keep_checkpoint_weights {
+            return bad(
+                "keep_checkpoint_weights",
+                "simoun eval reads SAC runs only; an SPR run keeps its last checkpoint".into(),
+            );
+        }
+        Ok(())
+    }
+
     /// The `[driving]` table's ranges (checked for every task, so that a bad value never
     /// waits in a config until someone runs the driving task with it).
     fn validate_driving(&self) -> Result<(), ConfigError> {
@@ -802,6 +937,8 @@ fn key_template() -> toml::Value {
     config.eval_textures = vec![TableTexture::Grid];
     config.drawer.texture_image = Some(PathBuf::from("texture.png"));
     config.eval_epsilon = 0.05;
+    config.algorithm = Algorithm::Spr;
+    config.spr = Some(SprConfig::default());
     config.agent.rl_augmentation = simoun_sac::RlAugmentation::Shift;
     config.agent.target_augmentations = 2;
     config.agent.q_augmentations = 2;

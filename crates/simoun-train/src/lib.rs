@@ -16,11 +16,16 @@ pub mod logs;
 pub mod presets;
 pub mod progress;
 pub mod rng;
+pub mod spr_checkpoint;
+pub mod spr_training;
 pub mod structure_masks;
 pub mod structure_weights;
 pub mod tensorboard;
 pub mod thread_pool;
 pub mod trainer;
 
-pub use config::{ConfigError, DistractionConfig, NonFinitePolicy, ObservationMode, TrainConfig};
+pub use config::{
+    Algorithm, ConfigError, DistractionConfig, NonFinitePolicy, ObservationMode, TrainConfig,
+};
+pub use spr_training::SprTrainer;
 pub use trainer::Trainer;

@@ -10,6 +10,10 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Header of `train.csv` in an SPR run (`algorithm = "spr"`): one row per game, with its
+/// updates' mean RL loss, weighted self-predictive loss and new priority.
+pub const SPR_TRAIN_HEADER: &str =
+    "env_step,episode,return,length,rl_loss,spr_loss,mean_priority,updates_per_s,skipped_updates";
 /// Header of `train.csv`.
 pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s,skipped_updates";
 /// TensorBoard tags of `train.csv`'s update statistics (its columns 5-12, the order of

@@ -85,7 +85,7 @@ fn embedded(
 }
 
 /// The agent presets: name and file contents.
-const AGENTS: [(&str, &str); 7] = [
+const AGENTS: [(&str, &str); 8] = [
     (
         "simoun",
         include_str!("../../../configs/agents/simoun.toml"),
@@ -102,6 +102,7 @@ const AGENTS: [(&str, &str); 7] = [
         "deepmdp",
         include_str!("../../../configs/agents/deepmdp.toml"),
     ),
+    ("spr", include_str!("../../../configs/agents/spr.toml")),
 ];
 
 /// The agents with a preset.

@@ -209,7 +209,7 @@ pub struct Trainer {
 /// On resume: the run directory's `config.toml` must still be the checkpoint's config
 /// (a run's config cannot change midway; an edit would otherwise be silently ignored). A
 /// deleted one is written again from the checkpoint.
-fn check_run_config(run_dir: &Path, config: &TrainConfig) -> Result<()> {
+pub(crate) fn check_run_config(run_dir: &Path, config: &TrainConfig) -> Result<()> {
     let path = run_dir.join("config.toml");
     if !path.exists() {
         std::fs::write(&path, config.to_toml())

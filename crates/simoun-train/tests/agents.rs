@@ -20,8 +20,10 @@ const LOSSES: [(&str, [bool; 3]); 7] = [
 
 #[test]
 fn every_agent_preset_trains_a_few_updates() {
+    // SPR (Atari only, its own loop) has its own tests: tests/spr_training.rs.
+    let sac_agents: Vec<&str> = agent_names().into_iter().filter(|a| *a != "spr").collect();
     assert_eq!(
-        agent_names(),
+        sac_agents,
         LOSSES.map(|(a, _)| a).to_vec(),
         "every shipped preset is covered"
     );

@@ -8,9 +8,10 @@ use simoun_train::bench::{
     EnvBenchArgs, ReplayBenchArgs, StateUpdateBenchArgs, UpdateBenchArgs, bench_env, bench_replay,
     bench_state_update, bench_update,
 };
+use simoun_train::checkpoint;
 use simoun_train::evaluation::evaluate_checkpoint;
 use simoun_train::trainer::available_backends;
-use simoun_train::{TrainConfig, Trainer};
+use simoun_train::{Algorithm, SprTrainer, TrainConfig, Trainer};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -99,7 +100,7 @@ struct TrainArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// An agent preset merged over the config before --set: simoun (the default),
-    /// sac-pixel, curl, drq, svea, flare, deepmdp (configs/agents/NAME.toml).
+    /// sac-pixel, curl, drq, svea, flare, deepmdp, and spr on Atari (configs/agents/NAME.toml).
     #[arg(long, value_name = "NAME")]
     agent: Option<String>,
     /// Where the run writes its logs and checkpoints [default: runs/TASK-OBS-seedN].
@@ -316,9 +317,73 @@ fn preset_config(task: &str, observation: Option<Observation>) -> Result<TrainCo
     })
 }
 
+/// A run of either algorithm, as `simoun train` drives it.
+enum Run {
+    Sac(Box<Trainer>),
+    Spr(Box<SprTrainer>),
+}
+
+impl Run {
+    fn stop_at(&mut self, step: u64) {
+        match self {
+            Run::Sac(t) => t.stop_at(step),
+            Run::Spr(t) => t.stop_at(step),
+        }
+    }
+
+    fn stop_when(&mut self, flag: Arc<AtomicBool>) {
+        match self {
+            Run::Sac(t) => t.stop_when(flag),
+            Run::Spr(t) => t.stop_when(flag),
+        }
+    }
+
+    fn run(&mut self) -> Result<()> {
+        match self {
+            Run::Sac(t) => t.run(),
+            Run::Spr(t) => t.run(),
+        }
+    }
+
+    fn was_interrupted(&self) -> bool {
+        match self {
+            Run::Sac(t) => t.was_interrupted(),
+            Run::Spr(t) => t.was_interrupted(),
+        }
+    }
+
+    fn env_step(&self) -> u64 {
+        match self {
+            Run::Sac(t) => t.env_step(),
+            Run::Spr(t) => t.env_step(),
+        }
+    }
+
+    fn run_dir(&self) -> &Path {
+        match self {
+            Run::Sac(t) => t.run_dir(),
+            Run::Spr(t) => t.run_dir(),
+        }
+    }
+}
+
 fn train(args: TrainArgs) -> Result<()> {
     let mut trainer = if let Some(dir) = &args.resume {
-        Trainer::resume_on(dir, args.earlier_checkpoint, args.backend.as_deref())?
+        let backend = args.backend.as_deref();
+        let spr = checkpoint::locate(dir).is_some_and(|d| checkpoint::is_spr(&d));
+        if spr {
+            Run::Spr(Box::new(SprTrainer::resume_on(
+                dir,
+                args.earlier_checkpoint,
+                backend,
+            )?))
+        } else {
+            Run::Sac(Box::new(Trainer::resume_on(
+                dir,
+                args.earlier_checkpoint,
+                backend,
+            )?))
+        }
     } else {
         let task = args.task.as_deref().unwrap_or("cartpole-swingup");
         let mut config = match &args.config {
@@ -339,14 +404,18 @@ fn train(args: TrainArgs) -> Result<()> {
         }
         let config = config.with_overrides(&args.set)?;
         config.validate()?;
-        let obs = match config.observation {
-            simoun_train::ObservationMode::Pixels => "pixels",
-            simoun_train::ObservationMode::State => "state",
+        let kind = match (config.algorithm, config.observation) {
+            (Algorithm::Spr, _) => "spr",
+            (Algorithm::Sac, simoun_train::ObservationMode::Pixels) => "pixels",
+            (Algorithm::Sac, simoun_train::ObservationMode::State) => "state",
         };
         let run_dir = args.run_dir.unwrap_or_else(|| {
-            PathBuf::from(format!("runs/{}-{obs}-seed{}", config.task, config.seed))
+            PathBuf::from(format!("runs/{}-{kind}-seed{}", config.task, config.seed))
         });
-        Trainer::new(config, &run_dir)?
+        match config.algorithm {
+            Algorithm::Spr => Run::Spr(Box::new(SprTrainer::new(config, &run_dir)?)),
+            Algorithm::Sac => Run::Sac(Box::new(Trainer::new(config, &run_dir)?)),
+        }
     };
     if let Some(step) = args.stop_at {
         trainer.stop_at(step);
