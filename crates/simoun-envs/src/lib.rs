@@ -10,6 +10,7 @@
 mod env;
 mod episode_key;
 mod error;
+pub mod optical_flow;
 #[cfg(any(feature = "dmc", feature = "gym", feature = "video"))]
 mod venv;
 pub mod wrappers;

@@ -64,7 +64,73 @@ pub fn bench_env(args: &EnvBenchArgs) -> Result<()> {
         ours,
         theirs,
     );
-    compositing_cost(&config, args.steps, args.repeats)
+    compositing_cost(&config, args.steps, args.repeats)?;
+    flow_cost(args, &config, repeat)
+}
+
+/// The optical flow of the Sec. 3.8 encoders, computed once per stored frame: ours
+/// (Farneback, `simoun_envs::optical_flow`) against OpenCV's `calcOpticalFlowFarneback` on
+/// the same frames (one thread each, the same parameters), in ms per frame, beside a
+/// plain render.
+fn flow_cost(args: &EnvBenchArgs, config: &DmcConfig, repeat: usize) -> Result<()> {
+    use simoun_envs::optical_flow::{FarnebackParams, GreyImage, farneback};
+    let mut env = ActionRepeat::new(DmcEnv::new(config)?, repeat)?;
+    let dim = env.spec().action.dim;
+    env.reset(Some(0))?;
+    let count = args.steps.clamp(2, 64);
+    let mut frames = Vec::with_capacity(count);
+    for t in 0..count {
+        let action: Vec<f32> = (0..dim)
+            .map(|i| ((t * 7 + i * 3) as f32 * 0.37).sin())
+            .collect();
+        env.step(&action)?;
+        let p = env.render()?;
+        frames.push(GreyImage::grey_bytes_of_rgb(p.latest(), p.width, p.height));
+    }
+    let side = config.frame_size;
+    let images: Vec<GreyImage> = frames
+        .iter()
+        .map(|f| GreyImage::from_bytes(f, side, side))
+        .collect();
+    let params = FarnebackParams::default();
+    let mut pair = 0;
+    let ours_ms = ms_per_call(count - 1, args.repeats, || {
+        let i = pair % (count - 1);
+        pair += 1;
+        std::hint::black_box(farneback(&images[i], &images[i + 1], &params));
+        Ok(())
+    })?;
+    let file = std::env::temp_dir().join(format!("simoun-bench-flow-{}.u8", std::process::id()));
+    std::fs::write(&file, frames.concat())?;
+    let out = Command::new(&args.python)
+        .arg(args.root.join("tests/python/farneback_reference.py"))
+        .arg("--time")
+        .arg(&file)
+        .args([count, side, side, args.repeats].map(|v| v.to_string()))
+        .output()
+        .context("running the OpenCV reference")?;
+    let _ = std::fs::remove_file(&file);
+    if !out.status.success() {
+        bail!(
+            "farneback_reference.py failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let theirs_ms: f64 = String::from_utf8_lossy(&out.stdout)
+        .trim()
+        .parse()
+        .context("reading the OpenCV reference's time")?;
+    println!(
+        "  optical flow per stored frame ({side}x{side} grey, Farneback 0.5/3/15/3/5/1.2, one thread), ms:"
+    );
+    println!("  {:<22} {:>12.3}", "ours (Rust)", ours_ms);
+    println!("  {:<22} {:>12.3}", "OpenCV (Python)", theirs_ms);
+    println!(
+        "  {:<22} {:>12.2}x",
+        "ratio ours/OpenCV",
+        ours_ms / theirs_ms
+    );
+    Ok(())
 }
 
 /// DMControl-GB's video-hard frame (green-screen render, then the clip composited)
