@@ -25,6 +25,8 @@ pub enum EncoderArchitecture {
     MotionPath,
     /// The appearance path alone, on the newest frame (Fig. 6 middle).
     AppearancePath,
+    /// **[R]** TSM's single stream with temporal shifts (Sec. 3.8, Fig. A11b).
+    TemporalShift,
 }
 
 impl EncoderArchitecture {
@@ -37,6 +39,7 @@ impl EncoderArchitecture {
             Self::LatentFlow => Some(SinglePathInput::LatentFlow),
             Self::MotionPath => Some(SinglePathInput::Residuals),
             Self::AppearancePath => Some(SinglePathInput::NewestFrame),
+            Self::TemporalShift => Some(SinglePathInput::TemporalShift),
         }
     }
 }

@@ -29,6 +29,11 @@ pub enum SinglePathInput {
     Residuals,
     /// The appearance path alone: the newest frame.
     NewestFrame,
+    /// **[R]** The temporal shift module (Lin et al. 2019, TSM), the single-stream design
+    /// of Sec. 3.8: each frame through the shared trunk, and before each conv after the
+    /// first an eighth of the channels shifted one frame back in time and an eighth one
+    /// frame forward (zeros at the stack's ends); the `k` maps concatenated before the head.
+    TemporalShift,
 }
 
 impl SinglePathInput {
@@ -37,7 +42,9 @@ impl SinglePathInput {
         match self {
             Self::Stacked => 3 * frames,
             Self::Residuals => 3 * (frames - 1),
-            Self::IndividualFrames | Self::LatentFlow | Self::NewestFrame => 3,
+            Self::IndividualFrames | Self::LatentFlow | Self::NewestFrame | Self::TemporalShift => {
+                3
+            }
         }
     }
 
@@ -45,7 +52,7 @@ impl SinglePathInput {
     fn head_maps(self, frames: usize) -> usize {
         match self {
             Self::Stacked | Self::Residuals | Self::NewestFrame => 1,
-            Self::IndividualFrames => frames,
+            Self::IndividualFrames | Self::TemporalShift => frames,
             Self::LatentFlow => 2 * (frames - 1),
         }
     }
@@ -152,6 +159,15 @@ impl SinglePathEncoder {
                 let [_, mc, mh, mw] = maps.dims();
                 maps.reshape([b, k * mc, mh, mw])
             }
+            SinglePathInput::TemporalShift => {
+                let maps = self
+                    .trunk
+                    .forward_shifting(obs.reshape([b * k, c, h, w]), |x| {
+                        temporal_shift(x, k, TSM_FOLD_DIV)
+                    });
+                let [_, mc, mh, mw] = maps.dims();
+                maps.reshape([b, k * mc, mh, mw])
+            }
             SinglePathInput::LatentFlow => {
                 let maps = self.trunk.forward(obs.reshape([b * k, c, h, w]));
                 let [_, mc, mh, mw] = maps.dims();
@@ -169,6 +185,40 @@ impl SinglePathEncoder {
     }
 }
 
+/// TSM's share of shifted channels: `1 / 8` each way (its `fold_div`).
+pub const TSM_FOLD_DIV: usize = 8;
+
+/// TSM's shift of the maps `[B k, C, h, w]` of `B` stacks of `k` frames: for each frame,
+/// channels `0..C/fold_div` come from the next frame and `C/fold_div..2C/fold_div` from
+/// the previous one (zeros past the stack's ends); the others stay.
+pub fn temporal_shift(x: Tensor<4>, k: usize, fold_div: usize) -> Tensor<4> {
+    let [bk, c, h, w] = x.dims();
+    let fold = c / fold_div;
+    if fold == 0 || k < 2 {
+        return x;
+    }
+    let b = bk / k;
+    let x = x.reshape([b, k, c, h, w]);
+    let device = x.device();
+    let zeros = |channels: usize| Tensor::<5>::zeros([b, 1, channels, h, w], &device);
+    let from_next = Tensor::cat(
+        vec![
+            x.clone().narrow(1, 1, k - 1).narrow(2, 0, fold),
+            zeros(fold),
+        ],
+        1,
+    );
+    let from_previous = Tensor::cat(
+        vec![
+            zeros(fold),
+            x.clone().narrow(1, 0, k - 1).narrow(2, fold, fold),
+        ],
+        1,
+    );
+    let kept = x.narrow(2, 2 * fold, c - 2 * fold);
+    Tensor::cat(vec![from_next, from_previous, kept], 2).reshape([bk, c, h, w])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,6 +229,63 @@ mod tests {
             .with_channels(4)
             .with_feature_dim(6)
             .init(device)
+    }
+
+    /// Each frame's first eighth of the channels is the next frame's, the second eighth
+    /// the previous frame's, with zeros past the ends.
+    #[test]
+    fn the_temporal_shift_moves_two_eighths_of_the_channels_across_frames() {
+        let device = Device::flex();
+        let (k, c) = (3, 16);
+        // Value = 100 * frame + channel, one sample, 1x1 maps.
+        let values: Vec<f32> = (0..k * c).map(|i| (100 * (i / c) + i % c) as f32).collect();
+        let x = Tensor::<1>::from_floats(values.as_slice(), &device).reshape([k, c, 1, 1]);
+        let y: Vec<f32> = temporal_shift(x, k, 8)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let at = |t: usize, ch: usize| y[t * c + ch];
+        assert_eq!(at(0, 0), 100.0, "frame 0 channel 0 from frame 1");
+        assert_eq!(at(1, 1), 201.0, "frame 1 channel 1 from frame 2");
+        assert_eq!(at(2, 0), 0.0, "the last frame has no next");
+        assert_eq!(at(0, 2), 0.0, "the first frame has no previous");
+        assert_eq!(at(2, 3), 103.0, "frame 2 channel 3 from frame 1");
+        assert_eq!(at(1, 4), 104.0, "channels 4.. stay");
+        assert_eq!(at(2, 15), 215.0);
+    }
+
+    /// Under TSM a change of the newest frame reaches the oldest frame's map (through
+    /// the shifts); with individual frames it does not.
+    #[test]
+    fn temporal_shift_carries_information_between_frames() {
+        let device = Device::flex();
+        let make = |input| {
+            SinglePathConfig::new(input, 3, 24, 24)
+                .with_channels(16)
+                .with_feature_dim(6)
+                .init(&device)
+        };
+        let obs = Tensor::<5>::random([1, 3, 3, 24, 24], Distribution::Uniform(0.0, 1.0), &device);
+        let changed = Tensor::cat(
+            vec![
+                obs.clone().narrow(1, 0, 2),
+                obs.clone().narrow(1, 2, 1).mul_scalar(0.5),
+            ],
+            1,
+        );
+        for (input, reaches) in [
+            (SinglePathInput::TemporalShift, true),
+            (SinglePathInput::IndividualFrames, false),
+        ] {
+            let e = make(input);
+            let oldest = |o: Tensor<5>| {
+                let maps = e.head_input(o);
+                let [_, kc, h, w] = maps.dims();
+                maps.narrow(1, 0, kc / 3).reshape([1, kc / 3, h, w])
+            };
+            let moved = max_abs_diff(oldest(obs.clone()), oldest(changed.clone())) > 1e-6;
+            assert_eq!(moved, reaches, "{input:?}");
+        }
     }
 
     fn max_abs_diff(a: Tensor<4>, b: Tensor<4>) -> f32 {

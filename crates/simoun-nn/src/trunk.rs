@@ -76,4 +76,16 @@ impl ConvTrunk {
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         self.convs.iter().fold(x, |x, conv| conv.forward_relu(x))
     }
+
+    /// The feature map with `shift` applied to the input of every layer after the first
+    /// (TSM's temporal shift).
+    pub fn forward_shifting(
+        &self,
+        x: Tensor<4>,
+        shift: impl Fn(Tensor<4>) -> Tensor<4>,
+    ) -> Tensor<4> {
+        let (first, rest) = self.convs.split_first().expect("four layers");
+        rest.iter()
+            .fold(first.forward_relu(x), |x, conv| conv.forward_relu(shift(x)))
+    }
 }

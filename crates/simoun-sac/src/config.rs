@@ -78,7 +78,7 @@ impl Default for LossSwitches {
 pub struct EncoderSettings {
     /// Which encoder: `dual-path` (Simoun, the default when absent) or a single-path
     /// encoding (`stacked`, `individual-frames`, `latent-flow`, `motion-path`,
-    /// `appearance-path`) for the baselines and Fig. 6.
+    /// `appearance-path`, `temporal-shift`) for the baselines, Fig. 6 and Fig. A11b.
     #[serde(default, skip_serializing_if = "is_default")]
     pub architecture: EncoderArchitecture,
     /// Channels of every conv layer of a single-path encoder (absent: 32; Fig. 6 right's
