@@ -13,7 +13,7 @@ use crate::logs::{
 };
 use crate::progress::Progress;
 use crate::spr_checkpoint::{self, SprTrainState};
-use crate::trainer::{check_run_config, device};
+use crate::trainer::{check_run_config, device, resumed_checkpoint, switch_backend};
 use anyhow::{Context, Result, bail};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -113,27 +113,11 @@ impl SprTrainer {
     /// Continues the SPR run in `run_dir` from its last checkpoint (`earlier`: the one
     /// before, `checkpoint.old`), on `backend` when it names another one.
     pub fn resume_on(run_dir: &Path, earlier: bool, backend: Option<&str>) -> Result<Self> {
-        let dir = if earlier {
-            checkpoint::earlier(run_dir)
-                .with_context(|| format!("{} holds no earlier checkpoint", run_dir.display()))?
-        } else {
-            checkpoint::locate(run_dir)
-                .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?
-        };
+        let dir = resumed_checkpoint(run_dir, earlier)?;
         let state = spr_checkpoint::load_state(&dir)?;
         let mut config = state.config.clone();
         check_run_config(run_dir, &config)?;
-        if let Some(backend) = backend.filter(|b| *b != config.backend) {
-            eprintln!(
-                "resume: backend {backend} (the checkpoint was written on {})",
-                config.backend
-            );
-            config.backend = backend.to_string();
-            config.validate()?;
-            let path = run_dir.join("config.toml");
-            std::fs::write(&path, config.to_toml())
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        switch_backend(run_dir, &mut config, backend)?;
         crate::thread_pool::configure(config.deterministic)?;
         let (env, eval_env, mut agent) = Self::envs_and_agent(&config)?;
         agent.restore(&state.agent)?;

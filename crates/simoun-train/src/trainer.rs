@@ -236,6 +236,43 @@ pub(crate) fn check_run_config(run_dir: &Path, config: &TrainConfig) -> Result<(
     Ok(())
 }
 
+/// The checkpoint directory a resume of `run_dir` reads: the last one, or with `earlier`
+/// the one before it (`checkpoint.old`).
+pub(crate) fn resumed_checkpoint(run_dir: &Path, earlier: bool) -> Result<PathBuf> {
+    if earlier {
+        checkpoint::earlier(run_dir).with_context(|| {
+            format!(
+                "{} holds no earlier checkpoint (checkpoint.old beside checkpoint/)",
+                run_dir.display()
+            )
+        })
+    } else {
+        checkpoint::locate(run_dir)
+            .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))
+    }
+}
+
+/// On resume with `--backend`: `config` takes `backend` when it names another one, is
+/// checked again, and the run's config.toml is written with it.
+pub(crate) fn switch_backend(
+    run_dir: &Path,
+    config: &mut TrainConfig,
+    backend: Option<&str>,
+) -> Result<()> {
+    if let Some(backend) = backend.filter(|b| *b != config.backend) {
+        eprintln!(
+            "resume: backend {} (the checkpoint was written on {})",
+            backend, config.backend
+        );
+        config.backend = backend.to_string();
+        config.validate()?;
+        let path = run_dir.join("config.toml");
+        std::fs::write(&path, config.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 impl Trainer {
     /// Starts a new run in `run_dir` (which must not hold a checkpoint).
     pub fn new(config: TrainConfig, run_dir: &Path) -> Result<Self> {
@@ -303,17 +340,7 @@ impl Trainer {
     /// moments, replay and counters are backend-independent data. The run's config.toml
     /// then names the new backend, which the next checkpoint holds too.
     pub fn resume_on(run_dir: &Path, earlier: bool, backend: Option<&str>) -> Result<Self> {
-        let dir = if earlier {
-            checkpoint::earlier(run_dir).with_context(|| {
-                format!(
-                    "{} holds no earlier checkpoint (checkpoint.old beside checkpoint/)",
-                    run_dir.display()
-                )
-            })?
-        } else {
-            checkpoint::locate(run_dir)
-                .with_context(|| format!("{} holds no checkpoint to resume", run_dir.display()))?
-        };
+        let dir = resumed_checkpoint(run_dir, earlier)?;
         let state = match checkpoint::load_state(&dir) {
             Ok(state) => state,
             Err(e) => {
@@ -334,17 +361,7 @@ impl Trainer {
         };
         let mut config = state.config.clone();
         check_run_config(run_dir, &config)?;
-        if let Some(backend) = backend.filter(|b| *b != config.backend) {
-            eprintln!(
-                "resume: backend {} (the checkpoint was written on {})",
-                backend, config.backend
-            );
-            config.backend = backend.to_string();
-            config.validate()?;
-            let path = run_dir.join("config.toml");
-            std::fs::write(&path, config.to_toml())
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        switch_backend(run_dir, &mut config, backend)?;
         checkpoint::reconcile_kept_weights(
             run_dir,
             &dir,
