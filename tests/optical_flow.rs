@@ -104,3 +104,72 @@ fn farneback_flow_matches_opencv_on_dmcontrol_frames() {
     println!("{}", report.join("\n"));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The flow wrapper's planes are the quantised flow between its own consecutive RGB
+/// frames, zero at each episode's start (also at a reset within a run), and the RGB
+/// planes are the inner env's frames untouched.
+#[test]
+fn flow_planes_are_the_quantised_flow_of_consecutive_frames() {
+    use simoun_envs::optical_flow::{FLOW_ZERO_BYTE, flow_planes};
+    use simoun_envs::wrappers::{ActionRepeat, FrameStack, OpticalFlowPlanes};
+    let make = || {
+        ActionRepeat::new(
+            DmcEnv::new(&DmcConfig::pixels("cartpole-swingup")).unwrap(),
+            8,
+        )
+        .unwrap()
+    };
+    let mut plain = make();
+    let mut env = FrameStack::new(
+        OpticalFlowPlanes::new(make(), FarnebackParams::default()).unwrap(),
+        3,
+    )
+    .unwrap();
+    let simoun_envs::ObservationKind::Pixels {
+        channels, frames, ..
+    } = env.spec().observation
+    else {
+        panic!("pixels")
+    };
+    assert_eq!((channels, frames), (5, 3));
+    let mut rng = StdRng::seed_from_u64(2);
+    for episode in 0..2 {
+        let first = env.reset(Some(episode)).unwrap();
+        let plain_first = plain.reset(Some(episode)).unwrap();
+        let (p, q) = (first.pixels().unwrap(), plain_first.pixels().unwrap());
+        let n = p.height * p.width;
+        for f in 0..3 {
+            assert_eq!(&p.frame(f)[..3 * n], q.latest(), "RGB untouched");
+            assert!(
+                p.frame(f)[3 * n..].iter().all(|&b| b == FLOW_ZERO_BYTE),
+                "no flow at a start"
+            );
+        }
+        let mut previous = q.latest().to_vec();
+        let mut moved = 0usize;
+        for _ in 0..6 {
+            let action = [rng.random_range(-1.0..=1.0f32)];
+            let obs = env.step(&action).unwrap().observation;
+            let rgb = plain.step(&action).unwrap().observation;
+            let (p, q) = (obs.pixels().unwrap(), rgb.pixels().unwrap());
+            let newest = p.latest();
+            assert_eq!(&newest[..3 * n], q.latest());
+            let grey = |f: &[u8]| {
+                GreyImage::from_bytes(
+                    &GreyImage::grey_bytes_of_rgb(f, p.width, p.height),
+                    p.width,
+                    p.height,
+                )
+            };
+            let expected = flow_planes(&farneback(
+                &grey(&previous),
+                &grey(q.latest()),
+                &FarnebackParams::default(),
+            ));
+            assert_eq!(&newest[3 * n..], &expected[..], "the newest frame's flow");
+            moved += expected.iter().filter(|&&b| b != FLOW_ZERO_BYTE).count();
+            previous = q.latest().to_vec();
+        }
+        assert!(moved > 100, "cartpole moves: {moved} non-zero flow bytes");
+    }
+}

@@ -101,10 +101,13 @@ impl ActionSpec {
 /// What kind of observation an environment produces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ObservationKind {
-    /// Stacks of `frames` RGB images, channel-first, `3 x height x width` each.
+    /// Stacks of `frames` images, channel-first, `channels x height x width` each: RGB
+    /// (3 channels), or RGB with two optical-flow planes (5, [`crate::wrappers::OpticalFlowPlanes`]).
     Pixels {
         /// Frames per observation (1 without frame stacking).
         frames: usize,
+        /// Planes per frame: 3 for RGB, 5 with the optical flow appended.
+        channels: usize,
         /// Image height.
         height: usize,
         /// Image width.
@@ -130,11 +133,14 @@ pub struct EnvSpec {
     pub max_episode_steps: usize,
 }
 
-/// A stack of RGB frames, `[frames, 3, height, width]`, u8, top row first.
+/// A stack of frames, `[frames, channels, height, width]`, u8, top row first: RGB, with
+/// two quantised optical-flow planes after it where [`crate::wrappers::OpticalFlowPlanes`] added them.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Pixels {
     /// Number of frames in the stack.
     pub frames: usize,
+    /// Planes per frame (3: RGB; 5: RGB and the flow's x and y).
+    pub channels: usize,
     /// Image height.
     pub height: usize,
     /// Image width.
@@ -146,7 +152,7 @@ pub struct Pixels {
 impl Pixels {
     /// Bytes of one frame.
     pub fn frame_len(&self) -> usize {
-        3 * self.height * self.width
+        self.channels * self.height * self.width
     }
 
     /// The `i`-th frame of the stack (0 = oldest).

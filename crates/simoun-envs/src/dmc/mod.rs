@@ -174,6 +174,7 @@ impl DmcEnv {
                 )?),
                 ObservationKind::Pixels {
                     frames: 1,
+                    channels: 3,
                     height: config.frame_size,
                     width: config.frame_size,
                 },

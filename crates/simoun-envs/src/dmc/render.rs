@@ -118,6 +118,7 @@ pub fn crop_to_chw(hwc: &[u8], size: usize, crop: usize) -> Pixels {
     }
     Pixels {
         frames: 1,
+        channels: 3,
         height: crop,
         width: crop,
         data,

@@ -144,6 +144,7 @@ impl GymEnv {
                 action: action_spec,
                 observation: ObservationKind::Pixels {
                     frames: 1,
+                    channels: 3,
                     height: config.height,
                     width: config.width,
                 },
@@ -274,6 +275,7 @@ impl GymEnv {
         }
         Ok(Pixels {
             frames: 1,
+            channels: 3,
             height: h,
             width: w,
             data,

@@ -43,6 +43,29 @@ impl Default for FarnebackParams {
     }
 }
 
+impl FarnebackParams {
+    /// The first setting outside what the algorithm (and OpenCV) accepts, as
+    /// `(field, expected)`: a config check names it.
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        if !(self.pyr_scale > 0.0 && self.pyr_scale < 1.0) {
+            return Some(("pyr_scale", "between 0 and 1 (exclusive)"));
+        }
+        if self.winsize == 0 {
+            return Some(("winsize", "at least 1"));
+        }
+        if self.iterations == 0 {
+            return Some(("iterations", "at least 1"));
+        }
+        if self.poly_n != 5 && self.poly_n != 7 {
+            return Some(("poly_n", "5 or 7, as OpenCV's"));
+        }
+        if !(self.poly_sigma > 0.0 && self.poly_sigma.is_finite()) {
+            return Some(("poly_sigma", "a positive number"));
+        }
+        None
+    }
+}
+
 /// Pixels at the border get these weights in the equations (the expansion is unreliable
 /// there), from the edge inwards.
 const BORDER_WEIGHTS: [f32; 5] = [0.14, 0.14, 0.4472, 0.4472, 0.4472];

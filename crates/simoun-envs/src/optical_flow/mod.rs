@@ -8,14 +8,17 @@
 //!
 //! - [`image`]: the grey image, its Gaussian blur and bilinear resize;
 //! - [`polynomial`]: the per-pixel quadratic expansion of a neighbourhood;
-//! - [`farneback`]: the displacement estimate, refined over a pyramid.
+//! - [`farneback`]: the displacement estimate, refined over a pyramid;
+//! - [`planes`]: the field as two byte planes, stored beside a frame's RGB bytes.
 
 pub mod farneback;
 pub mod image;
+pub mod planes;
 pub mod polynomial;
 
 pub use farneback::{FarnebackParams, farneback};
 pub use image::GreyImage;
+pub use planes::{FLOW_STEPS_PER_PIXEL, FLOW_ZERO_BYTE, flow_byte, flow_of_byte, flow_planes};
 
 /// A dense flow field: per pixel the displacement `(dx, dy)` in pixels from the first
 /// frame to the second, row-major.

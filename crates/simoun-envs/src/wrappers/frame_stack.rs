@@ -10,6 +10,7 @@ pub struct FrameStack<E: Env> {
     k: usize,
     frames: VecDeque<Vec<u8>>,
     spec: EnvSpec,
+    channels: usize,
     height: usize,
     width: usize,
 }
@@ -25,6 +26,7 @@ impl<E: Env> FrameStack<E> {
         }
         let ObservationKind::Pixels {
             frames: 1,
+            channels,
             height,
             width,
         } = inner.spec().observation
@@ -37,6 +39,7 @@ impl<E: Env> FrameStack<E> {
         let mut spec = inner.spec().clone();
         spec.observation = ObservationKind::Pixels {
             frames: k,
+            channels,
             height,
             width,
         };
@@ -45,18 +48,20 @@ impl<E: Env> FrameStack<E> {
             k,
             frames: VecDeque::with_capacity(k),
             spec,
+            channels,
             height,
             width,
         })
     }
 
     fn stacked(&self) -> Observation {
-        let mut data = Vec::with_capacity(self.k * 3 * self.height * self.width);
+        let mut data = Vec::with_capacity(self.k * self.channels * self.height * self.width);
         for f in &self.frames {
             data.extend_from_slice(f);
         }
         Observation::Pixels(Pixels {
             frames: self.k,
+            channels: self.channels,
             height: self.height,
             width: self.width,
             data,

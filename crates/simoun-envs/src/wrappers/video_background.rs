@@ -124,11 +124,11 @@ impl<E: Env> VideoBackground<E> {
     pub fn new(inner: E, clips: Vec<PathBuf>, seed: u64) -> Result<Self, EnvError> {
         if !matches!(
             inner.spec().observation,
-            crate::ObservationKind::Pixels { .. }
+            crate::ObservationKind::Pixels { channels: 3, .. }
         ) {
             return Err(EnvError::InvalidOption {
                 option: "distraction",
-                reason: "video backgrounds need pixel observations".into(),
+                reason: "video backgrounds need RGB pixel observations (wrap them before the optical flow)".into(),
             });
         }
         if clips.is_empty() {
@@ -239,6 +239,7 @@ mod tests {
         // Two pixels: green screen, then agent orange.
         let mut frame = Pixels {
             frames: 1,
+            channels: 3,
             height: 1,
             width: 2,
             data: vec![51, 178, 204, 128, 51, 76],

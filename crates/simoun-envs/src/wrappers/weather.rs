@@ -222,11 +222,14 @@ impl<E: Env> Weather<E> {
     pub fn new(inner: E, config: WeatherConfig) -> Result<Self, EnvError> {
         if !matches!(
             inner.spec().observation,
-            crate::ObservationKind::Pixels { .. }
+            crate::ObservationKind::Pixels { channels: 3, .. }
         ) {
             return Err(EnvError::InvalidOption {
                 option: "weather",
-                reason: format!("{} does not observe pixels", inner.spec().name),
+                reason: format!(
+                    "{} does not observe RGB pixels (wrap them before the optical flow)",
+                    inner.spec().name
+                ),
             });
         }
         Ok(Self {
