@@ -86,8 +86,15 @@ pub fn crop(
 
 /// Random convolution: one 3x3, 3-to-3-channel filter with Xavier-normal weights, drawn
 /// from `rng`, applied (padding 1) to every frame of `[B, k, 3, H, W]` with the
-/// convolution `choice`.
+/// convolution `choice`. Frames with flow planes after their RGB (`[B, k, 5, H, W]`) get
+/// it on the RGB planes; the flow passes unchanged (a colour augmentation).
 pub fn random_conv(frames: Tensor<5>, rng: &mut impl Rng, choice: ConvChoice) -> Tensor<5> {
+    let planes = frames.dims()[2];
+    if planes > 3 {
+        let flow = frames.clone().narrow(2, 3, planes - 3);
+        let rgb = random_conv(simoun_nn::rgb_planes(frames), rng, choice);
+        return Tensor::cat(vec![rgb, flow], 2);
+    }
     let [b, k, c, h, w] = frames.dims();
     let std = (2.0f32 / (2.0 * (c * 9) as f32)).sqrt();
     let normal = rand_distr_normal(std);
@@ -113,6 +120,35 @@ fn rand_distr_normal(std: f32) -> impl Distribution<f32> {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// A random conv of frames with flow planes changes their RGB planes exactly as it
+    /// changes RGB frames (the same draw) and passes the flow planes through.
+    #[test]
+    fn random_conv_leaves_flow_planes_alone() {
+        use burn::tensor::{Device, Distribution};
+        let device = Device::default();
+        let frames = Tensor::<5>::random([2, 3, 5, 8, 8], Distribution::Uniform(0.0, 1.0), &device);
+        let out = random_conv(
+            frames.clone(),
+            &mut rand::rngs::StdRng::seed_from_u64(9),
+            ConvChoice::default(),
+        );
+        let rgb = random_conv(
+            frames.clone().narrow(2, 0, 3),
+            &mut rand::rngs::StdRng::seed_from_u64(9),
+            ConvChoice::default(),
+        );
+        let diff = |a: Tensor<5>, b: Tensor<5>| (a - b).abs().max().into_scalar::<f32>();
+        assert_eq!(
+            diff(out.clone().narrow(2, 3, 2), frames.clone().narrow(2, 3, 2)),
+            0.0
+        );
+        assert!(diff(out.clone().narrow(2, 0, 3), rgb) < 1e-6);
+        assert!(
+            diff(out.narrow(2, 0, 3), frames.narrow(2, 0, 3)) > 1e-3,
+            "colours change"
+        );
+    }
 
     /// Every cropped sample is the window of its own stack at one offset within range
     /// (all planes alike); offsets vary between samples; the center crop is centered.

@@ -1,11 +1,12 @@
-//! The dual-path encoder: motion on frame residuals, appearance on frames, the interaction
-//! between their maps, the two heads and the fusion.
+//! The dual-path encoder: motion on frame residuals (or optical flow), appearance on
+//! frames, the interaction between their maps, the two heads and the fusion.
 
 use crate::fusion::{Fusion, FusionKind};
 use crate::head::{FeatureHead, FeatureHeadConfig};
 use crate::interaction::{
     AttentionScale, BetaMode, Interaction, InteractionConfig, InteractionKind, InteractionPositions,
 };
+use crate::motion_input::{MotionInput, rgb_planes};
 use crate::trunk::{ConvTrunk, ConvTrunkConfig};
 use burn::config::Config;
 use burn::module::Module;
@@ -58,6 +59,10 @@ pub struct DualPathConfig {
     /// The convolution implementation of every conv.
     #[config(default = "ConvChoice::default()")]
     pub conv: ConvChoice,
+    /// What the motion path reads: residuals (Simoun) or the frames' optical flow (the
+    /// two-stream late fusion of Sec. 3.8).
+    #[config(default = "MotionInput::Residuals")]
+    pub motion_input: MotionInput,
 }
 
 impl DualPathConfig {
@@ -84,7 +89,7 @@ impl DualPathConfig {
                 .init(device)
         };
         DualPathEncoder {
-            motion_trunk: trunk(3 * (self.frames - 1)),
+            motion_trunk: trunk(self.motion_input.trunk_channels(self.frames)),
             appearance_trunk: trunk(3),
             interaction: InteractionConfig::new(self.interaction, self.beta)
                 .with_key_dim(self.interaction_key_dim)
@@ -98,6 +103,7 @@ impl DualPathConfig {
             appearance_head: head(),
             fusion: Fusion::new(self.fusion, self.feature_dim, device),
             frames: self.frames,
+            motion_input: self.motion_input,
         }
     }
 
@@ -118,7 +124,8 @@ pub struct EncoderOutput {
     pub appearance: Tensor<2>,
 }
 
-/// Motion path on residuals, appearance path on frames, interaction, heads, fusion.
+/// Motion path on residuals (or flow), appearance path on frames, interaction, heads,
+/// fusion.
 #[derive(Module, Debug)]
 pub struct DualPathEncoder {
     motion_trunk: ConvTrunk,
@@ -129,11 +136,13 @@ pub struct DualPathEncoder {
     fusion: Fusion,
     #[module(skip)]
     frames: usize,
+    #[module(skip)]
+    motion_input: MotionInput,
 }
 
 impl DualPathEncoder {
-    /// Encodes a batch of frame stacks `[B, k, 3, H, W]` with values in `[0, 1]`: both
-    /// paths read the same frames (the RL losses and the actor use clean frames; see
+    /// Encodes a batch of frame stacks `[B, k, c, H, W]` with values in `[0, 1]` (`c` = 3,
+    /// or 5 with flow planes for a motion path on flow): both paths read the same frames (the RL losses and the actor use clean frames; see
     /// [`Self::appearance`] for an augmented view).
     pub fn forward(&self, obs: Tensor<5>) -> EncoderOutput {
         self.encode(obs, false).0
@@ -153,7 +162,7 @@ impl DualPathEncoder {
     /// paper. `None` when the encoder has no structural interactive module.
     pub fn structure_masks(&self, obs: Tensor<5>) -> Option<(Tensor<4>, Tensor<4>)> {
         let k = self.frames;
-        let motion_map = self.motion_trunk.forward(self.residuals(obs.clone()));
+        let motion_map = self.motion_trunk.forward(self.motion_of(obs.clone()));
         let read = self.interaction.frames_read(k);
         let maps = self.appearance_maps(obs.narrow(1, k - read, read));
         self.interaction.structure_masks_of(motion_map, &maps)
@@ -172,7 +181,7 @@ impl DualPathEncoder {
 
     fn encode(&self, obs: Tensor<5>, with_frames: bool) -> (EncoderOutput, Option<Vec<Tensor<2>>>) {
         let k = self.frames;
-        let motion_map = self.motion_trunk.forward(self.residuals(obs.clone()));
+        let motion_map = self.motion_trunk.forward(self.motion_of(obs.clone()));
         let read = self.interaction.frames_read(k);
         let used = if with_frames { k } else { read };
         let maps = self.appearance_maps(obs.narrow(1, k - used, used));
@@ -200,28 +209,29 @@ impl DualPathEncoder {
         let motion_map = self
             .interaction
             .appearance_reads_motion()
-            .then(|| self.motion_trunk.forward(self.residuals(obs)));
+            .then(|| self.motion_trunk.forward(self.motion_of(obs)));
         let read = self.interaction.frames_read(k);
         let maps = self.appearance_maps(view.narrow(1, k - read, read));
         let appearance_map = self.interaction.appearance(motion_map, &maps);
         self.appearance_head.forward(appearance_map)
     }
 
-    /// The frame residuals `o_i - o_{i-1}` of `[B, k, 3, H, W]` as `[B, 3 (k - 1), H, W]`:
-    /// the motion path's input.
-    fn residuals(&self, raw: Tensor<5>) -> Tensor<4> {
-        let [b, k, c, h, w] = raw.dims();
+    /// The motion path's input of stacks `[B, k, c, H, W]`: the frame residuals
+    /// `o_i - o_{i-1}` as `[B, 3 (k - 1), H, W]`, or the flow between the same frames.
+    fn motion_of(&self, raw: Tensor<5>) -> Tensor<4> {
+        let k = raw.dims()[1];
         assert_eq!(
             k, self.frames,
             "expected stacks of {} frames, got {k}",
             self.frames
         );
-        (raw.clone().narrow(1, 1, k - 1) - raw.narrow(1, 0, k - 1)).reshape([b, (k - 1) * c, h, w])
+        self.motion_input.of(raw)
     }
 
-    /// Appearance feature maps of each frame of `[B, n, 3, H, W]`, oldest first, through
-    /// the shared trunk in one batch.
+    /// Appearance feature maps of each frame of `[B, n, c, H, W]` (its RGB planes), oldest
+    /// first, through the shared trunk in one batch.
     fn appearance_maps(&self, frames: Tensor<5>) -> Vec<Tensor<4>> {
+        let frames = rgb_planes(frames);
         let [b, n, c, h, w] = frames.dims();
         let maps = self
             .appearance_trunk

@@ -8,7 +8,8 @@
 //!
 //! [`single_path`] holds the encodings the paper compares the dual path with (stacked
 //! frames, individual frames, Flare's latent flow, either path alone), which the baseline
-//! agents use; [`PixelEncoder`] is either kind.
+//! agents use; [`early_fusion`] the conv-fusion two-stream encoder of Sec. 3.8, whose
+//! motion stream reads optical flow ([`motion_input`]); [`PixelEncoder`] is any of them.
 //!
 //! For the SPR baseline (a Rainbow agent, not SAC): the Nature DQN [`nature_cnn`], a
 //! [`latent_transition`] model, and a dueling C51 head of [`noisy_linear`] layers
@@ -23,12 +24,14 @@ pub mod critic;
 pub mod discrete_critic;
 pub mod distributional_head;
 pub mod dual_path;
+pub mod early_fusion;
 pub mod fusion;
 pub mod head;
 pub mod init;
 pub mod interaction;
 pub mod latent_transition;
 pub mod mlp;
+pub mod motion_input;
 pub mod nature_cnn;
 pub mod noisy_linear;
 pub mod pixel_encoder;
@@ -44,6 +47,7 @@ pub use distributional_head::{
     DuelingDistributionalHead, DuelingDistributionalHeadConfig, HEAD_GRAD_SCALE, HeadNoise,
 };
 pub use dual_path::{DualPathConfig, DualPathEncoder, EncoderOutput};
+pub use early_fusion::{EarlyFusionConfig, EarlyFusionEncoder};
 pub use fusion::{Fusion, FusionKind};
 pub use head::{FeatureHead, FeatureHeadConfig};
 pub use interaction::{
@@ -51,6 +55,7 @@ pub use interaction::{
 };
 pub use latent_transition::{LatentTransition, LatentTransitionConfig};
 pub use mlp::{Mlp, MlpConfig};
+pub use motion_input::{MotionInput, rgb_planes};
 pub use nature_cnn::{NatureCnn, NatureCnnConfig, renormalize};
 pub use noisy_linear::{FactorisedNoise, NoisyLinear, NoisyLinearConfig};
 pub use pixel_encoder::{EncoderArchitecture, PixelEncoder};

@@ -1,7 +1,8 @@
-//! The pixel encoder an agent runs: Simoun's dual path or one of the single-path encodings
-//! it is compared with, behind one type so that the agent's update reads the same for all.
+//! The pixel encoder an agent runs: Simoun's dual path or one of the encodings it is
+//! compared with, behind one type so that the agent's update reads the same for all.
 
 use crate::dual_path::{DualPathEncoder, EncoderOutput};
+use crate::early_fusion::EarlyFusionEncoder;
 use crate::single_path::{SinglePathEncoder, SinglePathInput};
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -27,13 +28,16 @@ pub enum EncoderArchitecture {
     AppearancePath,
     /// **[R]** TSM's single stream with temporal shifts (Sec. 3.8, Fig. A11b).
     TemporalShift,
+    /// **[R]** Convolutional early fusion of a flow stream and an appearance stream
+    /// (Sec. 3.8, Fig. A11b).
+    EarlyFusion,
 }
 
 impl EncoderArchitecture {
-    /// How a single-path architecture reads the frames (`None` for the dual path).
+    /// How a single-path architecture reads the frames (`None` for the two-stream ones).
     pub fn single_path_input(self) -> Option<SinglePathInput> {
         match self {
-            Self::DualPath => None,
+            Self::DualPath | Self::EarlyFusion => None,
             Self::Stacked => Some(SinglePathInput::Stacked),
             Self::IndividualFrames => Some(SinglePathInput::IndividualFrames),
             Self::LatentFlow => Some(SinglePathInput::LatentFlow),
@@ -44,7 +48,7 @@ impl EncoderArchitecture {
     }
 }
 
-/// Simoun's dual-path encoder or a single-path one.
+/// Simoun's dual-path encoder, a single-path one, or the early-fusion one.
 // An agent holds two (online and momentum), moved only when an optimizer or a soft update
 // replaces them: the size difference costs nothing worth a Box through burn's Module.
 #[allow(clippy::large_enum_variant)]
@@ -54,16 +58,20 @@ pub enum PixelEncoder {
     DualPath(DualPathEncoder),
     /// One trunk and one head.
     SinglePath(SinglePathEncoder),
+    /// Two streams joined halfway, one head.
+    EarlyFusion(EarlyFusionEncoder),
 }
 
 impl PixelEncoder {
-    /// The state and features of a batch `[B, k, 3, H, W]`. A single path has one
-    /// feature, which is the state and serves as both the motion and the appearance
-    /// feature (so that Simoun's losses apply to it, as Fig. 6 left compares them).
+    /// The state and features of a batch `[B, k, c, H, W]`. A single path (and the early
+    /// fusion) has one feature, which is the state and serves as both the motion and the
+    /// appearance feature (so that Simoun's losses apply to it, as Fig. 6 left compares
+    /// them).
     pub fn forward(&self, obs: Tensor<5>) -> EncoderOutput {
         match self {
             Self::DualPath(e) => e.forward(obs),
             Self::SinglePath(e) => single_output(e.forward(obs)),
+            Self::EarlyFusion(e) => single_output(e.forward(obs)),
         }
     }
 
@@ -75,16 +83,17 @@ impl PixelEncoder {
     ) -> Option<(EncoderOutput, Vec<Tensor<2>>)> {
         match self {
             Self::DualPath(e) => Some(e.forward_with_frame_features(obs)),
-            Self::SinglePath(_) => None,
+            Self::SinglePath(_) | Self::EarlyFusion(_) => None,
         }
     }
 
     /// The appearance feature of an augmented `view` of `obs` (L_con's queries and keys):
-    /// see [`DualPathEncoder::appearance`]; a single path encodes the view.
+    /// see [`DualPathEncoder::appearance`]; a single path and the early fusion encode the view.
     pub fn appearance(&self, obs: Tensor<5>, view: Tensor<5>) -> Tensor<2> {
         match self {
             Self::DualPath(e) => e.appearance(obs, view),
             Self::SinglePath(e) => e.forward(view),
+            Self::EarlyFusion(e) => e.forward(view),
         }
     }
 
@@ -92,7 +101,7 @@ impl PixelEncoder {
     pub fn beta(&self) -> Option<f32> {
         match self {
             Self::DualPath(e) => e.beta(),
-            Self::SinglePath(_) => None,
+            Self::SinglePath(_) | Self::EarlyFusion(_) => None,
         }
     }
 
@@ -101,7 +110,7 @@ impl PixelEncoder {
     pub fn beta_tensor(&self) -> Option<Tensor<1>> {
         match self {
             Self::DualPath(e) => e.beta_tensor(),
-            Self::SinglePath(_) => None,
+            Self::SinglePath(_) | Self::EarlyFusion(_) => None,
         }
     }
 
@@ -109,7 +118,7 @@ impl PixelEncoder {
     pub fn dual_path(&self) -> Option<&DualPathEncoder> {
         match self {
             Self::DualPath(e) => Some(e),
-            Self::SinglePath(_) => None,
+            Self::SinglePath(_) | Self::EarlyFusion(_) => None,
         }
     }
 }

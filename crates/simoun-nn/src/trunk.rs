@@ -1,4 +1,5 @@
-//! The conv trunk of each path: four 3x3 convolutions of 32 channels with ReLU.
+//! The conv trunk of each path: four 3x3 convolutions of 32 channels with ReLU (or a run of
+//! them, for encoders that join two trunks halfway).
 
 use crate::init;
 use crate::valid_conv::ValidConv2d;
@@ -18,6 +19,12 @@ pub struct ConvTrunkConfig {
     /// Stride of every layer after the first: 1 for DMControl, 2 for driving.
     #[config(default = 1)]
     pub later_stride: usize,
+    /// Stride of the first layer (2; `later_stride` for the second half of a split trunk).
+    #[config(default = 2)]
+    pub first_stride: usize,
+    /// Number of layers (4; 2 for each half of the early-fusion encoder's trunks).
+    #[config(default = 4)]
+    pub layers: usize,
     /// The convolution implementation.
     #[config(default = "ConvChoice::default()")]
     pub conv: ConvChoice,
@@ -28,13 +35,11 @@ impl ConvTrunkConfig {
     pub fn init(&self, device: &Device) -> ConvTrunk {
         let c = self.channels;
         let conv = |c_in, stride| init::conv(c_in, c, 3, stride, device).with_choice(self.conv);
+        let first = conv(self.in_channels, self.first_stride);
         ConvTrunk {
-            convs: vec![
-                conv(self.in_channels, 2),
-                conv(c, self.later_stride),
-                conv(c, self.later_stride),
-                conv(c, self.later_stride),
-            ],
+            convs: std::iter::once(first)
+                .chain((1..self.layers).map(|_| conv(c, self.later_stride)))
+                .collect(),
         }
     }
 
@@ -43,8 +48,11 @@ impl ConvTrunkConfig {
     /// check should report before a trunk is built.
     pub fn checked_output_size(&self, h: usize, w: usize) -> Option<(usize, usize)> {
         let layer = |n: usize, s: usize| (n >= 3 && s > 0).then(|| (n - 3) / s + 1);
-        let (mut h, mut w) = (layer(h, 2)?, layer(w, 2)?);
-        for _ in 0..3 {
+        if self.layers == 0 {
+            return Some((h, w));
+        }
+        let (mut h, mut w) = (layer(h, self.first_stride)?, layer(w, self.first_stride)?);
+        for _ in 1..self.layers {
             h = layer(h, self.later_stride)?;
             w = layer(w, self.later_stride)?;
         }
@@ -58,14 +66,14 @@ impl ConvTrunkConfig {
     pub fn output_size(&self, h: usize, w: usize) -> (usize, usize) {
         self.checked_output_size(h, w).unwrap_or_else(|| {
             panic!(
-                "{h}x{w} frames are too small for the trunk at later stride {}",
-                self.later_stride
+                "{h}x{w} frames are too small for the trunk's {} layers at later stride {}",
+                self.layers, self.later_stride
             )
         })
     }
 }
 
-/// Four conv + ReLU layers: `[B, C_in, H, W] -> [B, 32, h, w]`.
+/// Conv + ReLU layers (four unless configured): `[B, C_in, H, W] -> [B, 32, h, w]`.
 #[derive(Module, Debug)]
 pub struct ConvTrunk {
     convs: Vec<ValidConv2d>,
@@ -84,7 +92,7 @@ impl ConvTrunk {
         x: Tensor<4>,
         shift: impl Fn(Tensor<4>) -> Tensor<4>,
     ) -> Tensor<4> {
-        let (first, rest) = self.convs.split_first().expect("four layers");
+        let (first, rest) = self.convs.split_first().expect("at least one layer");
         rest.iter()
             .fold(first.forward_relu(x), |x, conv| conv.forward_relu(shift(x)))
     }

@@ -231,6 +231,44 @@ fn an_augmented_view_reaches_only_the_appearance_feature() {
     assert!(max_abs_diff(&to_vec(a), &to_vec(b)) > 1e-5);
 }
 
+/// A dual path on flow (late fusion): the motion feature reads the flow planes only, the
+/// appearance feature the RGB planes only.
+#[test]
+fn a_flow_motion_path_reads_the_flow_and_the_appearance_path_the_colours() {
+    let device = device();
+    let encoder = DualPathConfig::new(3, 24, 24)
+        .with_interaction(InteractionKind::None)
+        .with_motion_input(simoun_nn::MotionInput::OpticalFlow)
+        .init(&device);
+    let base = Tensor::<5>::random([2, 3, 5, 24, 24], Distribution::Uniform(0.0, 1.0), &device);
+    let recoloured = Tensor::cat(
+        vec![frames(2, 3, 24, 24, &device), base.clone().narrow(2, 3, 2)],
+        2,
+    );
+    let reflowed = Tensor::cat(
+        vec![
+            base.clone().narrow(2, 0, 3),
+            Tensor::random([2, 3, 2, 24, 24], Distribution::Uniform(0.0, 1.0), &device),
+        ],
+        2,
+    );
+    let (a, b, c) = (
+        encoder.forward(base),
+        encoder.forward(recoloured),
+        encoder.forward(reflowed),
+    );
+    assert_eq!(
+        max_abs_diff(&to_vec(a.motion.clone()), &to_vec(b.motion)),
+        0.0
+    );
+    assert!(max_abs_diff(&to_vec(a.appearance.clone()), &to_vec(b.appearance)) > 1e-4);
+    assert_eq!(
+        max_abs_diff(&to_vec(a.appearance), &to_vec(c.appearance)),
+        0.0
+    );
+    assert!(max_abs_diff(&to_vec(a.motion), &to_vec(c.motion)) > 1e-4);
+}
+
 #[test]
 fn static_frames_give_zero_residuals() {
     let device = device();
