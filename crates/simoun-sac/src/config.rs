@@ -8,7 +8,7 @@ use simoun_losses::{
 };
 use simoun_nn::{
     AttentionScale, BetaMode, EncoderArchitecture, FusionKind, InteractionKind,
-    InteractionPositions, OuterNorm, SoftmaxAxis,
+    InteractionPositions, MotionInput, OuterNorm, SoftmaxAxis,
 };
 
 /// Augmentation of the frames the RL losses (`L_Q`, `L_pi`) and every auxiliary loss
@@ -76,9 +76,10 @@ impl Default for LossSwitches {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderSettings {
-    /// Which encoder: `dual-path` (Simoun, the default when absent) or a single-path
+    /// Which encoder: `dual-path` (Simoun, the default when absent), a single-path
     /// encoding (`stacked`, `individual-frames`, `latent-flow`, `motion-path`,
-    /// `appearance-path`, `temporal-shift`) for the baselines, Fig. 6 and Fig. A11b.
+    /// `appearance-path`, `temporal-shift`) for the baselines, Fig. 6 and Fig. A11b, or
+    /// `early-fusion` (Fig. A11b).
     #[serde(default, skip_serializing_if = "is_default")]
     pub architecture: EncoderArchitecture,
     /// Channels of every conv layer of a single-path encoder (absent: 32; Fig. 6 right's
@@ -129,9 +130,19 @@ pub struct EncoderSettings {
     /// (`{ implementation = "auto" | "burn", direct_kernels = true | false }`).
     #[serde(default)]
     pub conv: ConvChoice,
+    /// **[R]** What the motion path reads: `"residuals"` (absent; Simoun) or
+    /// `"optical-flow"`, the Farnebäck flow stored beside each frame (Sec. 3.8's late and
+    /// early fusion). `dual-path` and `early-fusion` only.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub motion_input: MotionInput,
 }
 
 impl EncoderSettings {
+    /// Planes per stored frame: 3 (RGB), or 5 when the motion path reads the flow.
+    pub fn frame_channels(&self) -> usize {
+        self.motion_input.frame_channels()
+    }
+
     /// The paper's DMControl encoder for `k` frames of `size x size`.
     pub fn dmc(frames: usize, size: usize) -> Self {
         Self {
@@ -152,6 +163,7 @@ impl EncoderSettings {
             interaction_axis: SoftmaxAxis::Keys,
             fusion: FusionKind::Concat,
             conv: ConvChoice::default(),
+            motion_input: MotionInput::Residuals,
         }
     }
 }
@@ -525,8 +537,10 @@ impl AgentConfig {
         Ok(())
     }
 
-    /// A single-path encoder has no paths to interact or fuse and no per-frame
-    /// appearance features: refuse the keys that would silently do nothing.
+    /// A single-path encoder (and the early fusion, whose streams meet inside the trunk)
+    /// has no paths to interact or fuse and no per-frame appearance features, and only a
+    /// two-stream encoder has a motion path to feed flow: refuse the keys that would
+    /// silently do nothing.
     fn validate_architecture(&self, e: &EncoderSettings) -> Result<(), ConfigError> {
         let err = |field, reason: String| Err(ConfigError { field, reason });
         if e.channels == Some(0) {
@@ -553,15 +567,30 @@ impl AgentConfig {
                     .into(),
             );
         }
+        let two_stream = matches!(
+            e.architecture,
+            EncoderArchitecture::DualPath | EncoderArchitecture::EarlyFusion
+        );
+        if e.motion_input != MotionInput::Residuals && !two_stream {
+            return err(
+                "encoder.motion_input",
+                format!(
+                    "feeds a motion path: it needs architecture \"dual-path\" or \
+                     \"early-fusion\", not {:?}",
+                    e.architecture
+                ),
+            );
+        }
+        if two_stream && e.channels.is_some_and(|c| c != 32) {
+            return err(
+                "encoder.channels",
+                "the two-stream trunks have 32 channels (the dual path's interaction and \
+                 the early fusion's 1x1 conv are built for them); channels applies to \
+                 single-path architectures"
+                    .into(),
+            );
+        }
         if e.architecture == EncoderArchitecture::DualPath {
-            if e.channels.is_some_and(|c| c != 32) {
-                return err(
-                    "encoder.channels",
-                    "the dual path's trunks have 32 channels (its interaction is built \
-                     for them); channels applies to single-path architectures"
-                        .into(),
-                );
-            }
             return Ok(());
         }
         let name = format!("{:?}", e.architecture);
@@ -594,7 +623,9 @@ impl AgentConfig {
             );
         }
         let min_frames = match e.architecture {
-            EncoderArchitecture::LatentFlow | EncoderArchitecture::MotionPath => 2,
+            EncoderArchitecture::LatentFlow
+            | EncoderArchitecture::MotionPath
+            | EncoderArchitecture::EarlyFusion => 2,
             _ => 1,
         };
         if e.frames < min_frames {

@@ -10,6 +10,7 @@ use simoun_envs::gym::{
     AtariConfig, DRAWER_TASKS, DrawerConfig, DrivingConfig, TableTexture, is_atari_task,
     is_drawer_task,
 };
+use simoun_envs::optical_flow::FarnebackParams;
 use simoun_envs::wrappers::WeatherConfig;
 use simoun_sac::AgentConfig;
 use simoun_spr::SprConfig;
@@ -116,6 +117,10 @@ pub struct TrainConfig {
     /// The weather's effects and seed (used when `variable_weather = true`).
     #[serde(default)]
     pub weather: WeatherConfig,
+    /// **[R]** The Farnebäck flow's settings, OpenCV's argument names (used when
+    /// `agent.encoder.motion_input = "optical-flow"`; absent: OpenCV's tutorial values).
+    #[serde(default, skip_serializing_if = "is_default_flow")]
+    pub optical_flow: FarnebackParams,
     /// DMControl-GB's colour and video settings of the training env (DMControl pixels).
     #[serde(default, skip_serializing_if = "DistractionConfig::is_default")]
     pub distraction: DistractionConfig,
@@ -262,6 +267,7 @@ impl TrainConfig {
             eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
+            optical_flow: FarnebackParams::default(),
             distraction: DistractionConfig::default(),
             eval_modes: Vec::new(),
             action_repeat: info.default_action_repeat,
@@ -311,6 +317,7 @@ impl TrainConfig {
             eval_textures: Vec::new(),
             variable_weather: false,
             weather: WeatherConfig::default(),
+            optical_flow: FarnebackParams::default(),
             distraction: DistractionConfig::default(),
             eval_modes: Vec::new(),
             action_repeat: 4,
@@ -730,6 +737,7 @@ impl TrainConfig {
                 None => return bad("agent.encoder", "pixel observations need an encoder"),
             }
         }
+        self.validate_optical_flow()?;
         self.agent.validate().map_err(|e| ConfigError::Invalid {
             key: format!("agent.{}", e.field),
             reason: e.reason,
@@ -737,7 +745,30 @@ impl TrainConfig {
     }
 }
 
+/// Whether the flow's settings are the defaults (then left out of a written config).
+fn is_default_flow(p: &FarnebackParams) -> bool {
+    *p == FarnebackParams::default()
+}
+
 impl TrainConfig {
+    /// The Farnebäck settings of a run (checked whether or not its motion path reads the
+    /// flow, as the other tables are).
+    fn validate_optical_flow(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                reason,
+            })
+        };
+        if let Some((field, expected)) = self.optical_flow.invalid() {
+            return bad(
+                &format!("optical_flow.{field}"),
+                format!("expected {expected}"),
+            );
+        }
+        Ok(())
+    }
+
     /// SPR's settings of this run: the `[spr]` table, or SPR's defaults.
     pub fn spr_config(&self) -> SprConfig {
         self.spr.clone().unwrap_or_default()

@@ -175,6 +175,17 @@ pub fn analyze_run(
 
 /// The agent's dual-path encoder, detached from autodiff, for the analyses' forward passes.
 pub(crate) fn inference_encoder(agent: &Agent) -> Result<simoun_nn::DualPathEncoder> {
+    if agent
+        .config()
+        .encoder
+        .as_ref()
+        .is_some_and(|e| e.motion_input == simoun_nn::MotionInput::OpticalFlow)
+    {
+        bail!(
+            "the analyses read RGB stacks, and this run's motion path reads optical flow \
+             (agent.encoder.motion_input = \"optical-flow\")"
+        );
+    }
     Ok(agent
         .encoder()
         .and_then(|e| e.dual_path())

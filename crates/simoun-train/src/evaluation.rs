@@ -70,7 +70,7 @@ impl EvalOutcome {
 pub fn obs_tensor(agent: &Agent, obs: &Observation) -> Tensor<5> {
     match obs {
         Observation::Pixels(p) => {
-            agent.obs_tensor_pixels(&p.data, [1, p.frames, 3, p.height, p.width])
+            agent.obs_tensor_pixels(&p.data, [1, p.frames, p.channels, p.height, p.width])
         }
         Observation::State(s) => agent.obs_tensor_state(s),
     }

@@ -68,6 +68,11 @@ pub fn analyze_information_bias(
     let agents = CheckpointAgents::load(run_dir)?;
     let config = &agents.config;
     let k = match &config.agent.encoder {
+        Some(e) if e.motion_input == simoun_nn::MotionInput::OpticalFlow => bail!(
+            "{}: the information bias renders RGB stacks, and this run's motion path reads \
+             optical flow (agent.encoder.motion_input = \"optical-flow\")",
+            run_dir.display()
+        ),
         Some(e) if config.observation == crate::ObservationMode::Pixels => e.frames,
         _ => bail!(
             "{}: the information bias reads pixel encoders",

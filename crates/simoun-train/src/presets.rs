@@ -85,7 +85,7 @@ fn embedded(
 }
 
 /// The agent presets: name and file contents.
-const AGENTS: [(&str, &str); 8] = [
+const AGENTS: [(&str, &str); 10] = [
     (
         "simoun",
         include_str!("../../../configs/agents/simoun.toml"),
@@ -103,6 +103,14 @@ const AGENTS: [(&str, &str); 8] = [
         include_str!("../../../configs/agents/deepmdp.toml"),
     ),
     ("spr", include_str!("../../../configs/agents/spr.toml")),
+    (
+        "late-fusion",
+        include_str!("../../../configs/agents/late-fusion.toml"),
+    ),
+    (
+        "early-fusion",
+        include_str!("../../../configs/agents/early-fusion.toml"),
+    ),
 ];
 
 /// The agents with a preset.

@@ -17,8 +17,11 @@ use burn::tensor::Device;
 use simoun_envs::dmc::{DmcConfig, DmcEnv, DmcObservation};
 use simoun_envs::gym::{AtariEnv, AtariRole, DrawerConfig, DrawerEnv, DrivingEnv};
 use simoun_envs::video::{default_standin_dir, ensure_standin_set};
-use simoun_envs::wrappers::{ActionRepeat, FrameStack, VideoBackground, Weather, clip_paths};
+use simoun_envs::wrappers::{
+    ActionRepeat, FrameStack, OpticalFlowPlanes, VideoBackground, Weather, clip_paths,
+};
 use simoun_envs::{DistractionMode, Env, Observation, Step};
+use simoun_nn::MotionInput;
 use simoun_replay::{Batch, ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, BatchTensors};
 use std::path::{Path, PathBuf};
@@ -126,6 +129,11 @@ fn build_env(config: &TrainConfig, setting: EvalSetting, role: AtariRole) -> Res
         None => Box::new(env),
     };
     Ok(match (&config.observation, &config.agent.encoder) {
+        (ObservationMode::Pixels, Some(e)) if e.motion_input == MotionInput::OpticalFlow => {
+            // Below the stack: each frame's flow is computed once, when the frame is made.
+            let flow = OpticalFlowPlanes::new(env, config.optical_flow)?;
+            Box::new(FrameStack::new(flow, e.frames)?)
+        }
         (ObservationMode::Pixels, Some(e)) => Box::new(FrameStack::new(env, e.frames)?),
         _ => env,
     })
@@ -455,9 +463,10 @@ impl Trainer {
         let (frame_len, stack) = match spec.observation {
             simoun_envs::ObservationKind::Pixels {
                 frames,
+                channels,
                 height,
                 width,
-            } => (3 * height * width, frames),
+            } => (channels * height * width, frames),
             simoun_envs::ObservationKind::State { dim } => (dim, 1),
         };
         ReplayConfig {

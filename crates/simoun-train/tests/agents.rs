@@ -8,7 +8,7 @@ use simoun_train::TrainConfig;
 use simoun_train::presets::agent_names;
 
 /// (agent, the train.csv loss columns it fills: transition, contrastive, reward).
-const LOSSES: [(&str, [bool; 3]); 7] = [
+const LOSSES: [(&str, [bool; 3]); 9] = [
     ("simoun", [true, true, true]),
     ("sac-pixel", [false, false, false]),
     ("curl", [false, true, false]),
@@ -16,6 +16,8 @@ const LOSSES: [(&str, [bool; 3]); 7] = [
     ("svea", [false, false, false]),
     ("flare", [false, false, false]),
     ("deepmdp", [true, false, true]),
+    ("late-fusion", [true, true, true]),
+    ("early-fusion", [true, true, true]),
 ];
 
 #[test]
@@ -85,8 +87,8 @@ fn every_agent_preset_trains_a_few_updates() {
         }
         assert_eq!(
             !column("intrinsic_reward").is_empty(),
-            agent == "simoun",
-            "{agent}: only Simoun has a curiosity"
+            agent == "simoun" || agent == "late-fusion",
+            "{agent}: only the dual paths have Simoun's curiosity"
         );
         let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
         assert!(
@@ -95,4 +97,26 @@ fn every_agent_preset_trains_a_few_updates() {
         );
     }
     std::fs::remove_dir_all(&root).ok();
+}
+
+/// The flow-fed presets' environments give frames of five planes (RGB and the flow's
+/// two), which the replay stores; the others give RGB.
+#[test]
+fn flow_presets_store_the_flow_beside_each_frame() {
+    for (agent, planes) in [("simoun", 3), ("late-fusion", 5), ("early-fusion", 5)] {
+        let config = TrainConfig::for_task("cartpole-swingup")
+            .unwrap()
+            .with_agent(agent)
+            .unwrap()
+            .with_overrides(&["render_quality=fast".to_string()])
+            .unwrap();
+        let env = simoun_train::trainer::make_env(&config).unwrap();
+        let simoun_envs::ObservationKind::Pixels {
+            channels, frames, ..
+        } = env.spec().observation
+        else {
+            panic!("{agent}: pixels")
+        };
+        assert_eq!((channels, frames), (planes, 3), "{agent}");
+    }
 }

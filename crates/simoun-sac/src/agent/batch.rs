@@ -9,7 +9,8 @@ use simoun_losses::{Augmentation, ContrastivePairing, crop, random_conv, random_
 use simoun_replay::Batch;
 use std::borrow::Cow;
 
-/// A batch on the device: observations as `[B, k, 3, H, W]` in `[0, 1]` for pixels or
+/// A batch on the device: observations as `[B, k, c, H, W]` in `[0, 1]` for pixels (`c`
+/// planes per frame: RGB, and the flow's two where the motion path reads it) or
 /// `[B, S]` for states (then stored as `[B, 1, 1, 1, S]`).
 #[derive(Debug, Clone)]
 pub struct BatchTensors {
@@ -51,7 +52,12 @@ impl Agent {
     pub fn pixel_batch(&mut self, batch: &Batch<u8>, stored: [usize; 2]) -> BatchTensors {
         let size = self.encoder_size().unwrap_or(stored);
         let b = batch.size;
-        let shape = [b, batch.stack, 3, size[0], size[1]];
+        let channels = self
+            .config
+            .encoder
+            .as_ref()
+            .map_or(3, |e| e.frame_channels());
+        let shape = [b, batch.stack, channels, size[0], size[1]];
         let device = self.device.clone();
         let to_tensor = |bytes: &[u8]| unit_tensor(bytes, shape, &device);
         let mode = match self.config.augmentation {

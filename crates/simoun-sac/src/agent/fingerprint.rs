@@ -56,6 +56,7 @@ impl Agent {
                 match encoder {
                     PixelEncoder::DualPath(d) => visit(d, &mut hash),
                     PixelEncoder::SinglePath(s) => visit(s, &mut hash),
+                    PixelEncoder::EarlyFusion(f) => visit(f, &mut hash),
                 }
             }
         }

@@ -8,6 +8,7 @@ use burn::tensor::Tensor;
 use burn::tensor::module::adaptive_avg_pool2d;
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{ContrastivePairing, CuriosityKind, FICM_SIDE, TransitionTarget, mse};
+use simoun_nn::rgb_planes;
 
 /// `L_Q` and the auxiliary losses of one update: the part of Eq. 14 that one backward pass
 /// trains (critic, encoder, auxiliary models); `L_pi` is stepped apart on the detached
@@ -206,11 +207,11 @@ impl Agent {
     }
 }
 
-/// FICM's target: the newest frame's change `o_{t+1} - o_t`, grey, average-pooled to
+/// FICM's target: the newest frame's change `o_{t+1} - o_t` (its RGB planes), grey, average-pooled to
 /// `FICM_SIDE x FICM_SIDE`, flattened to `[B, FICM_SIDE^2]`.
 fn frame_change(obs: &Tensor<5>, next_obs: &Tensor<5>) -> Tensor<2> {
-    let [b, k, c, h, w] = obs.dims();
-    let last = |x: &Tensor<5>| x.clone().narrow(1, k - 1, 1).reshape([b, c, h, w]);
+    let [b, k, _, h, w] = obs.dims();
+    let last = |x: &Tensor<5>| rgb_planes(x.clone().narrow(1, k - 1, 1)).reshape([b, 3, h, w]);
     let change = (last(next_obs) - last(obs)).mean_dim(1);
     let pooled = adaptive_avg_pool2d(change, [FICM_SIDE, FICM_SIDE]);
     pooled.reshape([b, FICM_SIDE * FICM_SIDE]).detach()

@@ -37,8 +37,8 @@ use simoun_losses::{
     RewardModel, TransitionModel,
 };
 use simoun_nn::{
-    ActorConfig, CategoricalActorConfig, DiscreteTwinCriticConfig, DualPathConfig, PixelEncoder,
-    SinglePathConfig, TwinCriticConfig,
+    ActorConfig, CategoricalActorConfig, DiscreteTwinCriticConfig, DualPathConfig,
+    EarlyFusionConfig, EncoderArchitecture, PixelEncoder, SinglePathConfig, TwinCriticConfig,
 };
 
 /// The losses of one update, as read for the non-finite guard (for the training log;
@@ -337,7 +337,7 @@ impl Agent {
         }
     }
 
-    /// An action for one observation (`[1, k, 3, H, W]` or `[1, 1, 1, 1, S]`): a sample
+    /// An action for one observation (`[1, k, c, H, W]` or `[1, 1, 1, 1, S]`): a sample
     /// from the policy, or its mean (its most probable choice, one-hot, when discrete)
     /// when `deterministic` (evaluation). Acting and the critic's target run untracked:
     /// burn's autodiff keeps graphs that never see a backward until a sweep at a later
@@ -351,6 +351,15 @@ impl Agent {
 
 /// The configured pixel encoder and the size of the state it gives.
 fn pixel_encoder(e: &EncoderSettings, device: &Device) -> (PixelEncoder, usize) {
+    if e.architecture == EncoderArchitecture::EarlyFusion {
+        let enc = EarlyFusionConfig::new(e.frames, e.height, e.width)
+            .with_later_stride(e.later_stride)
+            .with_feature_dim(e.feature_dim)
+            .with_tanh(e.tanh)
+            .with_motion_input(e.motion_input)
+            .with_conv(e.conv);
+        return (PixelEncoder::EarlyFusion(enc.init(device)), e.feature_dim);
+    }
     match e.architecture.single_path_input() {
         None => {
             let enc = DualPathConfig::new(e.frames, e.height, e.width)
@@ -365,7 +374,8 @@ fn pixel_encoder(e: &EncoderSettings, device: &Device) -> (PixelEncoder, usize) 
                 .with_interaction_outer(e.interaction_outer)
                 .with_interaction_axis(e.interaction_axis)
                 .with_fusion(e.fusion)
-                .with_conv(e.conv);
+                .with_conv(e.conv)
+                .with_motion_input(e.motion_input);
             (PixelEncoder::DualPath(enc.init(device)), enc.state_dim())
         }
         Some(input) => {

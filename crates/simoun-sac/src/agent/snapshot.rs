@@ -57,6 +57,7 @@ fn encoder_bytes(name: &str, e: &PixelEncoder) -> Result<(String, Vec<u8>), Snap
     match e {
         PixelEncoder::DualPath(d) => module_bytes(name, d),
         PixelEncoder::SinglePath(s) => module_bytes(name, s),
+        PixelEncoder::EarlyFusion(f) => module_bytes(name, f),
     }
 }
 
@@ -68,6 +69,7 @@ fn load_encoder(
     Ok(match e {
         PixelEncoder::DualPath(d) => PixelEncoder::DualPath(load_module(list, name, d)?),
         PixelEncoder::SinglePath(s) => PixelEncoder::SinglePath(load_module(list, name, s)?),
+        PixelEncoder::EarlyFusion(f) => PixelEncoder::EarlyFusion(load_module(list, name, f)?),
     })
 }
 
