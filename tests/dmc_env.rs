@@ -47,6 +47,7 @@ fn frames_change_when_the_body_moves_and_have_the_asked_size() {
             env.spec().observation,
             ObservationKind::Pixels {
                 frames: 1,
+                channels: 3,
                 height: size,
                 width: size
             }
@@ -99,6 +100,7 @@ fn frame_stack_repeats_the_first_frame_and_shifts() {
             env.spec().observation,
             ObservationKind::Pixels {
                 frames: k,
+                channels: 3,
                 height: 64,
                 width: 64
             }

@@ -238,6 +238,7 @@ fn the_six_paper_tasks_are_registered() {
         env.spec().observation,
         ObservationKind::Pixels {
             frames: 1,
+            channels: 3,
             height: 84,
             width: 84
         }
