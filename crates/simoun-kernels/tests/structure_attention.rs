@@ -9,7 +9,8 @@ mod common;
 use burn::tensor::{Device, Distribution, Tensor};
 use common::{assert_close, to_vec};
 use simoun_kernels::structure_attention::{
-    OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed, structure_map,
+    OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
+    structure_attention_one_map, structure_map,
 };
 
 #[test]
@@ -152,4 +153,59 @@ fn the_outer_softmax_flattens_and_the_mean_keeps_the_peaks() {
         mean_peak > 0.4,
         "the mean keeps sharp rows: mean peak {mean_peak}"
     );
+}
+
+/// The GPU backends' one-map op ([`structure_attention_one_map`], here on flex) equals
+/// burn's composition: values and the gradients of queries, every key frame and values,
+/// at DMControl's full-resolution shape and a small odd one, for both outer readings.
+#[test]
+fn the_one_map_op_equals_burns_composition() {
+    let device = Device::flex().autodiff();
+    device.seed(5);
+    for (b, nk, d, n, m, c, scale, outer) in [
+        (2, 2, 8, 1225, 1225, 16, 1.0, OuterNorm::Softmax),
+        (2, 3, 3, 5, 4, 2, 0.5, OuterNorm::Softmax),
+        (2, 2, 8, 1225, 1225, 16, 1.0, OuterNorm::Mean),
+        (2, 3, 3, 7, 7, 2, 0.5, OuterNorm::Mean),
+    ] {
+        let q = Tensor::<3>::random([b, d, n], Distribution::Normal(0.0, 1.0), &device);
+        let keys = Tensor::<4>::random([b, nk, d, m], Distribution::Normal(0.0, 1.0), &device);
+        let v = Tensor::<3>::random([b, c, m], Distribution::Normal(0.0, 1.0), &device);
+        let r = Tensor::<3>::random([b, c, n], Distribution::Normal(0.0, 1.0), &device);
+        let run = |ours: bool| {
+            let (q, keys, v) = (
+                q.clone().require_grad(),
+                keys.clone().require_grad(),
+                v.clone().require_grad(),
+            );
+            let (q2, k2, v2) = (q.clone(), keys.clone(), v.clone());
+            let out = if ours {
+                structure_attention_one_map(q2, k2, v2, scale, outer)
+            } else {
+                structure_attention_composed(q2, k2, v2, scale, outer, SoftmaxAxis::Keys)
+            };
+            let grads = (out.clone() * r.clone()).sum().backward();
+            [
+                to_vec(out),
+                to_vec(q.grad(&grads).unwrap()),
+                to_vec(keys.grad(&grads).unwrap()),
+                to_vec(v.grad(&grads).unwrap()),
+            ]
+        };
+        let (ours, reference) = (run(true), run(false));
+        let case = format!("{:?} {outer:?}", (b, nk, d, n, m, c));
+        for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
+            let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
+            assert!(scale > 1e-6, "{case} {what} is not trivial");
+            let normalised = |v: &[f32]| v.iter().map(|x| x / scale).collect::<Vec<_>>();
+            assert_close(
+                &format!("{case} {what}"),
+                &normalised(&ours[i]),
+                &normalised(&reference[i]),
+            );
+        }
+        // Untracked, it gives the tracked values.
+        let plain = structure_attention_one_map(q.clone(), keys.clone(), v.clone(), scale, outer);
+        assert_close(&format!("{case} untracked"), &to_vec(plain), &ours[0]);
+    }
 }

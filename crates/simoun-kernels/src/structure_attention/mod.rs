@@ -7,11 +7,15 @@
 //! score GEMMs and inner softmaxes, their sum and the outer softmax stay in per-thread
 //! scratch, and only `X` is kept for backward (the inner softmaxes are recomputed there),
 //! so a tracked pass holds one `N x M` map per item (0.77 GB at batch 128 on DMControl's
-//! 35x35 maps). Elsewhere burn's ops compute the same composition.
+//! 35x35 maps). On the GPU backends ([`device`]) burn's ops compute the same composition
+//! with our backward, which keeps only `X` and recomputes the inner softmaxes as the host
+//! op does; burn's composition ([`structure_attention_composed`]) serves the query axis.
 
+pub mod device;
 pub mod extension;
 pub mod host;
 
+pub use device::DeviceStructureOps;
 pub use extension::HostStructureOps;
 
 use crate::host_tensor::host_ops_serve;
@@ -69,9 +73,47 @@ pub fn structure_attention(
             scale as f32,
             outer == OuterNorm::Mean,
         ))
+    } else if axis == SoftmaxAxis::Keys && device_ops_serve(&q.device()) {
+        structure_attention_one_map(q, keys, v, scale, outer)
     } else {
         structure_attention_composed(q, keys, v, scale, outer, axis)
     }
+}
+
+/// Whether [`structure_attention`] runs [`DeviceStructureOps`] on `device`: a CubeCL
+/// device (wgpu, CUDA), where this crate was built with its feature.
+fn device_ops_serve(device: &burn::tensor::Device) -> bool {
+    fn of(device: &burn::backend::DispatchDevice) -> bool {
+        match device {
+            #[cfg(any(feature = "wgpu", feature = "cuda"))]
+            burn::backend::DispatchDevice::Cube(_) => true,
+            burn::backend::DispatchDevice::Autodiff(inner) => of(&inner.clone().inner()),
+            #[allow(unreachable_patterns)]
+            _ => false,
+        }
+    }
+    of(device.as_dispatch())
+}
+
+/// [`structure_attention`] over the key axis in the backend's own ops with our backward
+/// ([`DeviceStructureOps`]): a tracked pass keeps one `[B, N, M]` map for backward. The
+/// GPU backends' path; on the CPU backends, for its tests against the composition.
+pub fn structure_attention_one_map(
+    q: Tensor<3>,
+    keys: Tensor<4>,
+    v: Tensor<3>,
+    scale: f64,
+    outer: OuterNorm,
+) -> Tensor<3> {
+    Tensor::from_dispatch(
+        <Dispatch as DeviceStructureOps>::device_structure_attention(
+            q.into_dispatch(),
+            keys.into_dispatch(),
+            v.into_dispatch(),
+            scale as f32,
+            outer == OuterNorm::Mean,
+        ),
+    )
 }
 
 /// The map `X` `[B, N, M]` of [`structure_attention`] as burn's ops compose it: each row
