@@ -3,12 +3,14 @@
 use std::path::Path;
 use std::process::Command;
 
+mod attention_memory;
 mod env_steps;
 mod limit;
 mod replay;
 mod state_update;
 mod update;
 
+pub use attention_memory::{AttentionBenchArgs, bench_attention};
 pub use env_steps::{EnvBenchArgs, bench_env};
 pub use replay::{ReplayBenchArgs, bench_replay};
 pub use state_update::{StateUpdateBenchArgs, bench_state_update};

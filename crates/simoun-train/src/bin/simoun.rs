@@ -5,8 +5,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use simoun_nn::InteractionKind;
 use simoun_train::bench::{
-    EnvBenchArgs, ReplayBenchArgs, StateUpdateBenchArgs, UpdateBenchArgs, bench_env, bench_replay,
-    bench_state_update, bench_update,
+    AttentionBenchArgs, EnvBenchArgs, ReplayBenchArgs, StateUpdateBenchArgs, UpdateBenchArgs,
+    bench_attention, bench_env, bench_replay, bench_state_update, bench_update,
 };
 use simoun_train::checkpoint;
 use simoun_train::evaluation::evaluate_checkpoint;
@@ -212,6 +212,28 @@ enum BenchPart {
     /// One encoder step and one full Simoun update per CPU backend, next to PyTorch; with
     /// `--observation state`, one state-vector SAC update and one action instead.
     Update(UpdateArgs),
+    /// The memory one tracked structure attention (Eq. 4-5) retains for its backward and
+    /// its peak, per path (the host op, the GPU backends' one-map op, burn's composition).
+    Attention {
+        /// Backend (flex, ndarray, or wgpu / cuda in a GPU build).
+        #[arg(long, default_value = "flex")]
+        backend: String,
+        /// Batch size.
+        #[arg(long, default_value_t = 32)]
+        batch: usize,
+        /// Positions per map (1225: DMControl's 35x35).
+        #[arg(long, default_value_t = 1225)]
+        positions: usize,
+        /// Key frames.
+        #[arg(long, default_value_t = 2)]
+        key_frames: usize,
+        /// Query/key and value channels.
+        #[arg(long, default_value_t = 32)]
+        channels: usize,
+        /// Measure one path in this process (what the bench runs for each path).
+        #[arg(long, hide = true)]
+        only: Option<String>,
+    },
 }
 
 /// The interactive modules the PyTorch reference also has.
@@ -655,6 +677,29 @@ fn bench(part: BenchPart) -> Result<()> {
             repeats,
             skip_update,
         }),
+        BenchPart::Attention {
+            backend,
+            batch,
+            positions,
+            key_frames,
+            channels,
+            only,
+        } => {
+            if !available_backends().contains(&backend.as_str()) {
+                bail!(
+                    "--backend: `{backend}` is not a backend of this build ({})",
+                    available_backends().join(", ")
+                );
+            }
+            bench_attention(&AttentionBenchArgs {
+                backend,
+                batch,
+                positions,
+                key_frames,
+                channels,
+                only,
+            })
+        }
         BenchPart::Update(a) => {
             if let Some(b) = &a.backend
                 && !available_backends().contains(&b.as_str())
