@@ -12,7 +12,7 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use simoun_kernels::conv::ConvChoice;
-use simoun_kernels::structure_attention::{OuterNorm, SoftmaxAxis};
+use simoun_kernels::structure_attention::{AttentionPath, OuterNorm, SoftmaxAxis};
 
 /// Builds a [`DualPathEncoder`].
 #[derive(Config, Debug)]
@@ -63,6 +63,9 @@ pub struct DualPathConfig {
     /// two-stream late fusion of Sec. 3.8).
     #[config(default = "MotionInput::Residuals")]
     pub motion_input: MotionInput,
+    /// The structural module's attention implementation.
+    #[config(default = "AttentionPath::Auto")]
+    pub interaction_attention: AttentionPath,
 }
 
 impl DualPathConfig {
@@ -98,6 +101,7 @@ impl DualPathConfig {
                 .with_conv(self.conv)
                 .with_outer(self.interaction_outer)
                 .with_axis(self.interaction_axis)
+                .with_attention(self.interaction_attention)
                 .init(device),
             motion_head: head(),
             appearance_head: head(),

@@ -29,7 +29,8 @@ use serde::{Deserialize, Serialize};
 use simoun_kernels::attention::attention;
 use simoun_kernels::conv::ConvChoice;
 use simoun_kernels::structure_attention::{
-    OuterNorm, SoftmaxAxis, structure_attention, structure_map,
+    AttentionPath, OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
+    structure_map,
 };
 
 /// Which interaction runs between the paths.
@@ -135,6 +136,10 @@ pub struct InteractionConfig {
     /// The axis Eq. 4's softmaxes normalise (structural only).
     #[config(default = "SoftmaxAxis::Keys")]
     pub axis: SoftmaxAxis,
+    /// The structural module's attention implementation (the backend's own, or burn's
+    /// composition).
+    #[config(default = "AttentionPath::Auto")]
+    pub attention: AttentionPath,
 }
 
 impl InteractionConfig {
@@ -194,6 +199,7 @@ impl InteractionConfig {
             kind: self.kind,
             outer: self.outer,
             axis: self.axis,
+            attention: self.attention,
         }
     }
 }
@@ -214,6 +220,8 @@ pub struct Interaction {
     outer: OuterNorm,
     #[module(skip)]
     axis: SoftmaxAxis,
+    #[module(skip)]
+    attention: AttentionPath,
 }
 
 /// Eq. 4-6's convolutions and beta.
@@ -446,7 +454,11 @@ impl Interaction {
         let (query, keys) = self.queries_and_keys(s, appearance);
         let values = self.pool(values);
         let [_, _, hp, wp] = values.dims();
-        let masks = structure_attention(
+        let attend = match self.attention {
+            AttentionPath::Auto => structure_attention,
+            AttentionPath::Composed => structure_attention_composed,
+        };
+        let masks = attend(
             query,
             keys,
             values.reshape([b, c, hp * wp]),

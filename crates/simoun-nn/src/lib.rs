@@ -59,7 +59,7 @@ pub use motion_input::{MotionInput, rgb_planes};
 pub use nature_cnn::{NatureCnn, NatureCnnConfig, renormalize};
 pub use noisy_linear::{FactorisedNoise, NoisyLinear, NoisyLinearConfig};
 pub use pixel_encoder::{EncoderArchitecture, PixelEncoder};
-pub use simoun_kernels::structure_attention::{OuterNorm, SoftmaxAxis};
+pub use simoun_kernels::structure_attention::{AttentionPath, OuterNorm, SoftmaxAxis};
 pub use single_path::{SinglePathConfig, SinglePathEncoder, SinglePathInput};
 pub use trunk::{ConvTrunk, ConvTrunkConfig};
 pub use valid_conv::ValidConv2d;

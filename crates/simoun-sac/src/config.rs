@@ -7,7 +7,7 @@ use simoun_losses::{
     TransitionReduction, TransitionTarget,
 };
 use simoun_nn::{
-    AttentionScale, BetaMode, EncoderArchitecture, FusionKind, InteractionKind,
+    AttentionPath, AttentionScale, BetaMode, EncoderArchitecture, FusionKind, InteractionKind,
     InteractionPositions, MotionInput, OuterNorm, SoftmaxAxis,
 };
 
@@ -135,6 +135,11 @@ pub struct EncoderSettings {
     /// early fusion). `dual-path` and `early-fusion` only.
     #[serde(default, skip_serializing_if = "is_default")]
     pub motion_input: MotionInput,
+    /// The structural module's attention implementation: `"auto"` (absent; the host op on
+    /// the CPU backends, the one-map op on the GPU ones) or `"composed"` (burn's
+    /// composition, which keeps every intermediate map for backward; for comparisons).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub interaction_attention: AttentionPath,
 }
 
 impl EncoderSettings {
@@ -164,6 +169,7 @@ impl EncoderSettings {
             fusion: FusionKind::Concat,
             conv: ConvChoice::default(),
             motion_input: MotionInput::Residuals,
+            interaction_attention: AttentionPath::Auto,
         }
     }
 }
@@ -554,6 +560,10 @@ impl AgentConfig {
             (
                 "encoder.interaction_axis",
                 e.interaction_axis != SoftmaxAxis::default(),
+            ),
+            (
+                "encoder.interaction_attention",
+                e.interaction_attention != AttentionPath::default(),
             ),
         ];
         if let Some((field, _)) = eq4_reading.iter().find(|(_, set)| *set)

@@ -392,3 +392,52 @@ fn l_pi_leaves_the_encoder_alone_and_each_auxiliary_loss_moves_it() {
         assert!(moved > 0, "{name} does not reach the encoder");
     }
 }
+
+/// `interaction_attention = "composed"` (burn's composition of the structure attention)
+/// and the default (the host op here) give one agent the same auxiliary losses on the
+/// same weights and batch (with a nonzero beta, so the masks reach the features): the
+/// switch changes how the attention is computed, not what.
+#[test]
+fn the_composed_attention_gives_the_host_ops_losses() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut config = AgentConfig::simoun_dmc(3, 32);
+    config.hidden_dim = 32;
+    config.aux_hidden_dim = 32;
+    if let Some(e) = &mut config.encoder {
+        e.interaction_attention = simoun_nn::AttentionPath::Composed;
+        // A nonzero beta, so that the masks reach the features.
+        e.beta = simoun_nn::BetaMode::Fixed(0.5);
+    }
+    let mut composed = Agent::new(config.clone(), 0, 2, &device, 0).unwrap();
+    if let Some(e) = &mut config.encoder {
+        e.interaction_attention = simoun_nn::AttentionPath::Auto;
+    }
+    let mut auto = Agent::new(config, 0, 2, &device, 0).unwrap();
+    composed.restore(&auto.snapshot().unwrap()).unwrap();
+    let mut rng = StdRng::seed_from_u64(4);
+    let (b, k) = (4, 3);
+    let shape = [b, k, 3, 32, 32];
+    let n = b * k * 3 * 32 * 32;
+    let obs: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+    let next: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+    let action: Vec<f32> = (0..b * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let replay = common::pixels(&obs, &next, &action, &[1.0; 4], &[1.0; 4], shape);
+    let losses = |agent: &mut Agent| {
+        let batch = agent.pixel_batch(&replay, [32, 32]);
+        let stats = agent.update(&batch, 0).expect("finite losses");
+        [
+            stats.transition_loss,
+            stats.contrastive_loss,
+            stats.reward_loss,
+        ]
+        .map(Option::unwrap)
+    };
+    let (a, c) = (losses(&mut auto), losses(&mut composed));
+    for (what, (x, y)) in ["L_tran", "L_con", "L_re"].iter().zip(a.iter().zip(&c)) {
+        assert!(
+            (x - y).abs() <= 1e-4 * x.abs().max(1.0),
+            "{what}: host op {x} vs composed {y}"
+        );
+    }
+}

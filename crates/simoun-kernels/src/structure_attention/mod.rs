@@ -51,6 +51,20 @@ pub enum SoftmaxAxis {
     Queries,
 }
 
+/// Which implementation [`structure_attention`]'s caller asks for: the backend's own
+/// (`Auto`: the host op on the CPU backends, the one-map op on the GPU ones), or burn's
+/// composition everywhere, which keeps every intermediate map for backward (the reference,
+/// and the other side of `bench attention`'s comparison).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AttentionPath {
+    /// The backend's own op.
+    #[default]
+    Auto,
+    /// burn's composition of its ops.
+    Composed,
+}
+
 /// Eq. 4-5's structure masks: `V X^T` with `X = outer(sum_j softmax(scale Q^T K_j))`
 /// normalised over the key positions ([`SoftmaxAxis::Keys`]), or `V X'` with every
 /// softmax over the query positions ([`SoftmaxAxis::Queries`]). Queries `q` `[B, D, N]`,

@@ -375,7 +375,8 @@ fn pixel_encoder(e: &EncoderSettings, device: &Device) -> (PixelEncoder, usize) 
                 .with_interaction_axis(e.interaction_axis)
                 .with_fusion(e.fusion)
                 .with_conv(e.conv)
-                .with_motion_input(e.motion_input);
+                .with_motion_input(e.motion_input)
+                .with_interaction_attention(e.interaction_attention);
             (PixelEncoder::DualPath(enc.init(device)), enc.state_dim())
         }
         Some(input) => {

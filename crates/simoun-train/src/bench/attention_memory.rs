@@ -8,7 +8,7 @@
 use anyhow::{Context, Result, bail};
 use burn::tensor::{Distribution, Tensor};
 use simoun_kernels::structure_attention::{
-    OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
+    AttentionPath, OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
     structure_attention_one_map,
 };
 use std::process::Command;
@@ -28,12 +28,19 @@ pub struct AttentionBenchArgs {
     pub channels: usize,
     /// Measure only this path, in this process (set by the parent for its children).
     pub only: Option<String>,
+    /// Instead of the attention alone, one whole Simoun update (Table A2's agent, every
+    /// loss, the actor and the targets stepped) at this frame size, batch `batch`, with
+    /// each attention path.
+    pub update_size: Option<usize>,
 }
 
 /// The paths a backend has: the op `structure_attention` dispatches to (the host op on
 /// the CPU backends, the one-map device op on the GPU ones), the device op, and burn's
 /// composition.
-fn paths(backend: &str) -> Vec<&'static str> {
+fn paths(backend: &str, update: bool) -> Vec<&'static str> {
+    if update {
+        return vec!["auto", "composed"];
+    }
     match backend {
         "flex" | "ndarray" => vec!["host", "one-map", "composed"],
         _ => vec!["one-map", "composed"],
@@ -44,27 +51,47 @@ fn paths(backend: &str) -> Vec<&'static str> {
 /// path here and prints its JSON line.
 pub fn bench_attention(args: &AttentionBenchArgs) -> Result<()> {
     if let Some(path) = &args.only {
-        let (baseline, retained, peak) = measure(args, path)?;
+        let (baseline, retained, peak) = match args.update_size {
+            Some(size) => measure_update(args, path, size)?,
+            None => measure(args, path)?,
+        };
         println!(
             "{{\"path\":\"{path}\",\"baseline_mb\":{baseline:.1},\"retained_mb\":{retained:.1},\"peak_mb\":{peak:.1}}}"
         );
         return Ok(());
     }
-    let map_mb = (args.batch * args.positions * args.positions * 4) as f64 / 1e6;
-    println!(
-        "structure attention, one tracked forward and backward on {}: batch {}, N = M = {}, {} key \
-         frames, {} channels; one [B, N, M] map is {map_mb:.0} MB",
-        args.backend, args.batch, args.positions, args.key_frames, args.channels
-    );
+    let positions = match args.update_size {
+        // The trunk's map: (size - 3) / 2 + 1 - 6 per side.
+        Some(size) => ((size - 3) / 2 - 5).pow(2),
+        None => args.positions,
+    };
+    let map_mb = (args.batch * positions * positions * 4) as f64 / 1e6;
+    match args.update_size {
+        Some(size) => println!(
+            "one Simoun update on {} (Table A2's agent, every loss, actor and targets stepped): \
+             batch {}, {size}x{size} frames, N = M = {positions}; one [B, N, M] map is \
+             {map_mb:.0} MB",
+            args.backend, args.batch
+        ),
+        None => println!(
+            "structure attention, one tracked forward and backward on {}: batch {}, N = M = {}, \
+             {} key frames, {} channels; one [B, N, M] map is {map_mb:.0} MB",
+            args.backend, args.batch, args.positions, args.key_frames, args.channels
+        ),
+    }
     println!(
         "  {:<10} {:>14} {:>10} {:>12} {:>10}",
         "path", "retained (MB)", "in maps", "peak (MB)", "in maps"
     );
     let exe = std::env::current_exe().context("locating the simoun binary")?;
     let mut rows = Vec::new();
-    for path in paths(&args.backend) {
-        let out = Command::new(&exe)
-            .args(["bench", "attention", "--backend", &args.backend])
+    for path in paths(&args.backend, args.update_size.is_some()) {
+        let mut command = Command::new(&exe);
+        command.args(["bench", "attention", "--backend", &args.backend]);
+        if let Some(size) = args.update_size {
+            command.args(["--update-size", &size.to_string()]);
+        }
+        let out = command
             .args(["--batch", &args.batch.to_string()])
             .args(["--positions", &args.positions.to_string()])
             .args(["--key-frames", &args.key_frames.to_string()])
@@ -94,12 +121,17 @@ pub fn bench_attention(args: &AttentionBenchArgs) -> Result<()> {
         );
         rows.push((path, retained, peak));
     }
+    let ours = if args.update_size.is_some() {
+        "auto"
+    } else {
+        "one-map"
+    };
     if let (Some(one), Some(composed)) = (
-        rows.iter().find(|r| r.0 == "one-map"),
+        rows.iter().find(|r| r.0 == ours),
         rows.iter().find(|r| r.0 == "composed"),
     ) {
         println!(
-            "  ratio one-map/composed: retained {:.2}x, peak {:.2}x",
+            "  ratio {ours}/composed: retained {:.2}x, peak {:.2}x",
             one.1 / composed.1,
             one.2 / composed.2
         );
@@ -146,6 +178,54 @@ fn measure(args: &AttentionBenchArgs, path: &str) -> Result<(f64, f64, f64)> {
 unsafe extern "C" {
     /// glibc's `malloc_trim`: returns the heap's free pages to the system.
     fn malloc_trim(pad: usize) -> i32;
+}
+
+/// `(baseline, retained, peak)` in MB of one Simoun update with the attention `path`
+/// (`auto`, `composed`): the resident set once the agent and its batch exist, its growth
+/// over the update (what the update leaves: optimizer moments on their first step), and
+/// the high-water mark's growth.
+fn measure_update(args: &AttentionBenchArgs, path: &str, size: usize) -> Result<(f64, f64, f64)> {
+    let attention = match path {
+        "auto" => AttentionPath::Auto,
+        "composed" => AttentionPath::Composed,
+        other => bail!("--only: unknown path `{other}` with --update-size (auto, composed)"),
+    };
+    let device = crate::trainer::device(&args.backend)?.autodiff();
+    let mut config = simoun_sac::AgentConfig::simoun_dmc(3, size);
+    config.actor_update_every = 1;
+    config.target_update_every = 1;
+    if let Some(e) = &mut config.encoder {
+        e.interaction_attention = attention;
+    }
+    let mut agent = simoun_sac::Agent::new(config, 0, 1, &device, 0)?;
+    let (b, k, frame) = (args.batch, 3, 3 * size * size);
+    // Each sample's k + 1 frames, the next stack shifted by one, as the replay's.
+    let frames: Vec<u8> = (0..b * (k + 1) * frame)
+        .map(|i| ((i * 7919) % 251) as u8)
+        .collect();
+    let stacks = |offset: usize| -> Vec<u8> {
+        let per = (k + 1) * frame;
+        (0..b)
+            .flat_map(|s| frames[s * per + offset * frame..s * per + (offset + k) * frame].to_vec())
+            .collect()
+    };
+    let batch = simoun_replay::Batch {
+        size: b,
+        stack: k,
+        frame_len: frame,
+        obs: stacks(0),
+        action: (0..b).map(|i| (i % 5) as f32 * 0.4 - 0.8).collect(),
+        reward: (0..b).map(|i| (i % 3) as f32 * 0.5).collect(),
+        next_obs: stacks(1),
+        not_done: vec![1.0; b],
+    };
+    let baseline = resident_mb("VmRSS")?;
+    let tensors = agent.pixel_batch(&batch, [size, size]);
+    agent.update(&tensors, 10_000)?;
+    agent.take_logged_means();
+    let retained = resident_mb("VmRSS")? - baseline;
+    let peak = resident_mb("VmHWM")? - baseline;
+    Ok((baseline, retained, peak))
 }
 
 /// A `/proc/self/status` field (`VmRSS`, `VmHWM`) in MB, after the allocator has returned

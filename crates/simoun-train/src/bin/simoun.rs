@@ -233,6 +233,10 @@ enum BenchPart {
         /// Measure one path in this process (what the bench runs for each path).
         #[arg(long, hide = true)]
         only: Option<String>,
+        /// Measure one whole Simoun update at this frame size (84: the paper's) with each
+        /// attention path, instead of the attention alone.
+        #[arg(long)]
+        update_size: Option<usize>,
     },
 }
 
@@ -684,6 +688,7 @@ fn bench(part: BenchPart) -> Result<()> {
             key_frames,
             channels,
             only,
+            update_size,
         } => {
             if !available_backends().contains(&backend.as_str()) {
                 bail!(
@@ -698,6 +703,7 @@ fn bench(part: BenchPart) -> Result<()> {
                 key_frames,
                 channels,
                 only,
+                update_size,
             })
         }
         BenchPart::Update(a) => {
