@@ -13,6 +13,43 @@ use simoun_kernels::structure_attention::{
     structure_attention_one_map, structure_map,
 };
 
+/// The output of `op` on `q`, `keys`, `v` and the gradients of `sum(out * r)` with
+/// respect to each, as host values: `[output, dq, dkeys, dv]`.
+fn values_and_gradients(
+    op: impl Fn(Tensor<3>, Tensor<4>, Tensor<3>) -> Tensor<3>,
+    [q, v, r]: [&Tensor<3>; 3],
+    keys: &Tensor<4>,
+) -> [Vec<f32>; 4] {
+    let (q, keys, v) = (
+        q.clone().require_grad(),
+        keys.clone().require_grad(),
+        v.clone().require_grad(),
+    );
+    let out = op(q.clone(), keys.clone(), v.clone());
+    let grads = (out.clone() * r.clone()).sum().backward();
+    [
+        to_vec(out),
+        to_vec(q.grad(&grads).unwrap()),
+        to_vec(keys.grad(&grads).unwrap()),
+        to_vec(v.grad(&grads).unwrap()),
+    ]
+}
+
+/// Each of `ours` equals `reference`'s within [`assert_close`], relative to the reference's
+/// largest magnitude (gradients through two softmaxes are small), none of them trivial.
+fn assert_same_values_and_gradients(case: &str, ours: &[Vec<f32>; 4], reference: &[Vec<f32>; 4]) {
+    for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
+        let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
+        assert!(scale > 1e-6, "{case} {what} is not trivial");
+        let normalised = |v: &[f32]| v.iter().map(|x| x / scale).collect::<Vec<_>>();
+        assert_close(
+            &format!("{case} {what}"),
+            &normalised(&ours[i]),
+            &normalised(&reference[i]),
+        );
+    }
+}
+
 #[test]
 fn values_and_gradients_equal_burns_composition() {
     for device in [Device::flex(), Device::ndarray()] {
@@ -38,43 +75,22 @@ fn values_and_gradients_equal_burns_composition() {
             let keys = Tensor::<4>::random([b, nk, d, m], Distribution::Normal(0.0, 1.0), &device);
             let v = normal(vec![b, c, m]);
             let r = normal(vec![b, c, n]);
-            let run = |ours: bool| {
-                let (q, keys, v) = (
-                    q.clone().require_grad(),
-                    keys.clone().require_grad(),
-                    v.clone().require_grad(),
-                );
-                let (q2, k2, v2) = (q.clone(), keys.clone(), v.clone());
-                let out = if ours {
-                    structure_attention(q2, k2, v2, scale, outer, SoftmaxAxis::Keys)
-                } else {
-                    structure_attention_composed(q2, k2, v2, scale, outer, SoftmaxAxis::Keys)
-                };
-                let grads = (out.clone() * r.clone()).sum().backward();
-                [
-                    to_vec(out),
-                    to_vec(q.grad(&grads).unwrap()),
-                    to_vec(keys.grad(&grads).unwrap()),
-                    to_vec(v.grad(&grads).unwrap()),
-                ]
-            };
-            let (ours, reference) = (run(true), run(false));
+            let ours = values_and_gradients(
+                |q, k, v| structure_attention(q, k, v, scale, outer, SoftmaxAxis::Keys),
+                [&q, &v, &r],
+                &keys,
+            );
+            let reference = values_and_gradients(
+                |q, k, v| structure_attention_composed(q, k, v, scale, outer, SoftmaxAxis::Keys),
+                [&q, &v, &r],
+                &keys,
+            );
             let case = format!(
                 "{:?} {:?} {outer:?}",
                 device.clone().inner(),
                 (b, nk, d, n, m, c)
             );
-            for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
-                let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
-                assert!(scale > 1e-6, "{case} {what} is not trivial");
-                // Gradients through two softmaxes are small: compare relative to them.
-                let normalised = |v: &[f32]| v.iter().map(|x| x / scale).collect::<Vec<_>>();
-                assert_close(
-                    &format!("{case} {what}"),
-                    &normalised(&ours[i]),
-                    &normalised(&reference[i]),
-                );
-            }
+            assert_same_values_and_gradients(&case, &ours, &reference);
         }
     }
 }
@@ -172,38 +188,18 @@ fn the_one_map_op_equals_burns_composition() {
         let keys = Tensor::<4>::random([b, nk, d, m], Distribution::Normal(0.0, 1.0), &device);
         let v = Tensor::<3>::random([b, c, m], Distribution::Normal(0.0, 1.0), &device);
         let r = Tensor::<3>::random([b, c, n], Distribution::Normal(0.0, 1.0), &device);
-        let run = |ours: bool| {
-            let (q, keys, v) = (
-                q.clone().require_grad(),
-                keys.clone().require_grad(),
-                v.clone().require_grad(),
-            );
-            let (q2, k2, v2) = (q.clone(), keys.clone(), v.clone());
-            let out = if ours {
-                structure_attention_one_map(q2, k2, v2, scale, outer)
-            } else {
-                structure_attention_composed(q2, k2, v2, scale, outer, SoftmaxAxis::Keys)
-            };
-            let grads = (out.clone() * r.clone()).sum().backward();
-            [
-                to_vec(out),
-                to_vec(q.grad(&grads).unwrap()),
-                to_vec(keys.grad(&grads).unwrap()),
-                to_vec(v.grad(&grads).unwrap()),
-            ]
-        };
-        let (ours, reference) = (run(true), run(false));
+        let ours = values_and_gradients(
+            |q, k, v| structure_attention_one_map(q, k, v, scale, outer),
+            [&q, &v, &r],
+            &keys,
+        );
+        let reference = values_and_gradients(
+            |q, k, v| structure_attention_composed(q, k, v, scale, outer, SoftmaxAxis::Keys),
+            [&q, &v, &r],
+            &keys,
+        );
         let case = format!("{:?} {outer:?}", (b, nk, d, n, m, c));
-        for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
-            let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
-            assert!(scale > 1e-6, "{case} {what} is not trivial");
-            let normalised = |v: &[f32]| v.iter().map(|x| x / scale).collect::<Vec<_>>();
-            assert_close(
-                &format!("{case} {what}"),
-                &normalised(&ours[i]),
-                &normalised(&reference[i]),
-            );
-        }
+        assert_same_values_and_gradients(&case, &ours, &reference);
         // Untracked, it gives the tracked values.
         let plain = structure_attention_one_map(q.clone(), keys.clone(), v.clone(), scale, outer);
         assert_close(&format!("{case} untracked"), &to_vec(plain), &ours[0]);
