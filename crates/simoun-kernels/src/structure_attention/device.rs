@@ -83,14 +83,10 @@ fn softmax_last<B: Backend>(x: FloatTensor<B>) -> FloatTensor<B> {
     B::float_div(e, sum)
 }
 
-/// `P_j = softmax(scale Q^T K_j)` `[B, N, M]` of the transposed queries `q_t` `[B, N, D]`.
-fn inner_map<B: Backend>(
-    q_t: &FloatTensor<B>,
-    keys: &FloatTensor<B>,
-    j: usize,
-    scale: f32,
-) -> FloatTensor<B> {
-    let scores = B::float_matmul(q_t.clone(), key_frame::<B>(keys, j));
+/// `P_j = softmax(scale Q^T K_j)` `[B, N, M]` of the transposed queries `q_t` `[B, N, D]`
+/// and the key frame `key` `[B, D, M]`.
+fn inner_map<B: Backend>(q_t: &FloatTensor<B>, key: FloatTensor<B>, scale: f32) -> FloatTensor<B> {
+    let scores = B::float_matmul(q_t.clone(), key);
     softmax_last::<B>(B::float_mul_scalar(scores, Scalar::Float(f64::from(scale))))
 }
 
@@ -104,9 +100,10 @@ fn forward<B: Backend>(
 ) -> (FloatTensor<B>, FloatTensor<B>) {
     let frames = keys.shape().dims::<4>()[1];
     let q_t = B::float_swap_dims(q, 1, 2);
-    let mut sum = inner_map::<B>(&q_t, &keys, 0, scale);
+    let map = |j| inner_map::<B>(&q_t, key_frame::<B>(&keys, j), scale);
+    let mut sum = map(0);
     for j in 1..frames {
-        sum = B::float_add(sum, inner_map::<B>(&q_t, &keys, j, scale));
+        sum = B::float_add(sum, map(j));
     }
     let x = if mean {
         B::float_div_scalar(sum, Scalar::Float(frames as f64))
@@ -163,14 +160,12 @@ impl<B: Backend> Backward<B, 3> for DeviceStructureBackward {
         let mut dkeys = Vec::with_capacity(frames);
         for j in 0..frames {
             // dL_j = scale P_j (dS - rowsum(P_j dS)), P_j recomputed.
-            let p = inner_map::<B>(&q_t, &keys, j, scale);
+            let key = key_frame::<B>(&keys, j);
+            let p = inner_map::<B>(&q_t, key.clone(), scale);
             let dl = B::float_mul_scalar(softmax_backward::<B>(p, d_sum.clone()), s);
             if node_q.is_some() {
                 // L_j = Q^T K_j: dQ += K_j dL_j^T.
-                let term = B::float_matmul(
-                    key_frame::<B>(&keys, j),
-                    B::float_swap_dims(dl.clone(), 1, 2),
-                );
+                let term = B::float_matmul(key, B::float_swap_dims(dl.clone(), 1, 2));
                 dq = Some(match dq {
                     None => term,
                     Some(acc) => B::float_add(acc, term),
