@@ -4,6 +4,7 @@
 //! latent flow).
 
 use crate::head::{FeatureHead, FeatureHeadConfig};
+use crate::motion_input::MotionInput;
 use crate::trunk::{ConvTrunk, ConvTrunkConfig};
 use burn::config::Config;
 use burn::module::Module;
@@ -146,11 +147,7 @@ impl SinglePathEncoder {
         );
         match self.input {
             SinglePathInput::Stacked => self.trunk.forward(obs.reshape([b, k * c, h, w])),
-            SinglePathInput::Residuals => {
-                let residuals = obs.clone().narrow(1, 1, k - 1) - obs.narrow(1, 0, k - 1);
-                self.trunk
-                    .forward(residuals.reshape([b, (k - 1) * c, h, w]))
-            }
+            SinglePathInput::Residuals => self.trunk.forward(MotionInput::Residuals.of(obs)),
             SinglePathInput::NewestFrame => self
                 .trunk
                 .forward(obs.narrow(1, k - 1, 1).reshape([b, c, h, w])),
