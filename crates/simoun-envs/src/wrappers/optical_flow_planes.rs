@@ -51,7 +51,7 @@ impl<E: Env> OpticalFlowPlanes<E> {
     }
 
     /// The frame with its flow planes appended, remembering its grey image for the next.
-    fn with_flow(&mut self, obs: Observation, first: bool) -> Result<Pixels, EnvError> {
+    fn with_flow(&mut self, obs: Observation, first: bool) -> Pixels {
         let Observation::Pixels(rgb) = obs else {
             unreachable!("checked pixel observations at construction")
         };
@@ -64,13 +64,13 @@ impl<E: Env> OpticalFlowPlanes<E> {
         self.previous = Some(grey);
         let mut data = rgb.data;
         data.extend_from_slice(&flow_planes(&flow));
-        Ok(Pixels {
+        Pixels {
             frames: 1,
             channels: 5,
             height: h,
             width: w,
             data,
-        })
+        }
     }
 
     fn current(&self) -> Result<Observation, EnvError> {
@@ -90,7 +90,7 @@ impl<E: Env> Env for OpticalFlowPlanes<E> {
 
     fn reset(&mut self, seed: Option<u64>) -> Result<Observation, EnvError> {
         let obs = self.inner.reset(seed)?;
-        self.current = Some(self.with_flow(obs, true)?);
+        self.current = Some(self.with_flow(obs, true));
         self.current()
     }
 
@@ -99,7 +99,7 @@ impl<E: Env> Env for OpticalFlowPlanes<E> {
     fn act(&mut self, action: &[f32]) -> Result<Outcome, EnvError> {
         let outcome = self.inner.act(action)?;
         let obs = self.inner.observe()?;
-        self.current = Some(self.with_flow(obs, false)?);
+        self.current = Some(self.with_flow(obs, false));
         Ok(outcome)
     }
 
