@@ -187,63 +187,73 @@ fn a_flex_checkpoint_resumes_and_trains_on_wgpu() {
 #[test]
 #[ignore = "needs the wgpu feature and a Vulkan driver (mesa-vulkan-drivers will do): \
             cargo test --release --workspace --features simoun-train/wgpu --test wgpu_update"]
-fn the_one_map_attention_matches_the_composition_on_wgpu() {}
+fn the_device_attention_matches_the_composition_on_wgpu() {}
 
-/// On the Vulkan device, the structure attention's one-map op (what the GPU path runs)
-/// equals burn's composition on the same inputs: values and the gradients of queries,
-/// every key frame and values, at DMControl's 35x35 maps and at an odd size, for both
-/// readings of the outer softmax.
+/// On the Vulkan device, the structure attention's fused kernels (what the GPU path runs)
+/// and its one-map op (their fallback) each equal burn's composition on the same inputs:
+/// values and the gradients of queries, every key frame and values, at DMControl's 35x35
+/// maps, at odd sizes and with fewer key positions than query positions, for both readings
+/// of the outer softmax.
 #[cfg(feature = "wgpu")]
 #[test]
-fn the_one_map_attention_matches_the_composition_on_wgpu() {
+fn the_device_attention_matches_the_composition_on_wgpu() {
     use burn::tensor::{Device, DeviceKind, Distribution, Tensor};
     use simoun_kernels::structure_attention::{
         OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
+        structure_attention_one_map,
     };
     let device = Device::wgpu(DeviceKind::DefaultDevice).autodiff();
     device.seed(7);
-    for (b, nk, d, n, c, outer) in [
-        (2, 2, 8, 1225, 16, OuterNorm::Softmax),
-        (2, 3, 3, 7, 2, OuterNorm::Softmax),
-        (2, 2, 8, 1225, 16, OuterNorm::Mean),
+    for (b, nk, d, n, m, c, outer) in [
+        (2, 2, 32, 1225, 1225, 32, OuterNorm::Softmax),
+        (2, 3, 3, 7, 7, 2, OuterNorm::Softmax),
+        (3, 2, 5, 301, 37, 9, OuterNorm::Softmax),
+        (2, 2, 32, 1225, 1225, 32, OuterNorm::Mean),
+        (3, 1, 5, 37, 301, 9, OuterNorm::Mean),
     ] {
         let normal = Distribution::Normal(0.0, 1.0);
         let q = Tensor::<3>::random([b, d, n], normal, &device);
-        let keys = Tensor::<4>::random([b, nk, d, n], normal, &device);
-        let v = Tensor::<3>::random([b, c, n], normal, &device);
+        let keys = Tensor::<4>::random([b, nk, d, m], normal, &device);
+        let v = Tensor::<3>::random([b, c, m], normal, &device);
         let r = Tensor::<3>::random([b, c, n], normal, &device);
-        let run = |ours: bool| {
+        let run = |path: &str| {
             let (q, keys, v) = (
                 q.clone().require_grad(),
                 keys.clone().require_grad(),
                 v.clone().require_grad(),
             );
             let (q2, k2, v2) = (q.clone(), keys.clone(), v.clone());
-            // `structure_attention` dispatches to the one-map op on a wgpu device.
-            let out = if ours {
-                structure_attention(q2, k2, v2, 0.5, outer, SoftmaxAxis::Keys)
-            } else {
-                structure_attention_composed(q2, k2, v2, 0.5, outer, SoftmaxAxis::Keys)
+            let out = match path {
+                // `structure_attention` dispatches to the fused kernels on a wgpu device.
+                "fused" => structure_attention(q2, k2, v2, 0.5, outer, SoftmaxAxis::Keys),
+                "one-map" => structure_attention_one_map(q2, k2, v2, 0.5, outer),
+                _ => structure_attention_composed(q2, k2, v2, 0.5, outer, SoftmaxAxis::Keys),
             };
             let grads = (out.clone() * r.clone()).sum().backward();
             let host = |t: Tensor<3>| t.into_data().try_to_vec::<f32>().unwrap();
             [
                 host(out),
                 host(q.grad(&grads).unwrap()),
-                host(keys.grad(&grads).unwrap().reshape([b, nk * d, n])),
+                host(keys.grad(&grads).unwrap().reshape([b, nk * d, m])),
                 host(v.grad(&grads).unwrap()),
             ]
         };
-        let (ours, reference) = (run(true), run(false));
-        for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
-            let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
-            assert!(scale > 1e-6, "{n} {outer:?} {what} is not trivial");
-            let worst = ours[i]
-                .iter()
-                .zip(&reference[i])
-                .fold(0.0f32, |m, (a, e)| m.max((a - e).abs() / scale));
-            // The same f32 ops in another order: relative to the largest value.
-            assert!(worst < 1e-4, "{n} {outer:?} {what}: {worst} of {scale}");
+        let reference = run("composed");
+        for path in ["fused", "one-map"] {
+            let ours = run(path);
+            for (i, what) in ["output", "dq", "dkeys", "dv"].iter().enumerate() {
+                let scale = reference[i].iter().fold(0.0f32, |a, x| a.max(x.abs()));
+                assert!(scale > 1e-6, "{n}x{m} {outer:?} {what} is not trivial");
+                let worst = ours[i]
+                    .iter()
+                    .zip(&reference[i])
+                    .fold(0.0f32, |w, (a, e)| w.max((a - e).abs() / scale));
+                // The same f32 ops in another order: relative to the largest value.
+                assert!(
+                    worst < 1e-4,
+                    "{path} {n}x{m} {outer:?} {what}: {worst} of {scale}"
+                );
+            }
         }
     }
 }

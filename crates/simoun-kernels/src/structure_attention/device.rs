@@ -3,8 +3,9 @@
 //! `Autodiff`, so that a tracked pass keeps one `[B, N, M]` map (`X`) for backward where
 //! burn's autodiff keeps every intermediate map of the composition (about seven at
 //! DMControl's shape). The inner softmaxes are recomputed in backward, one key frame at a
-//! time, as the host op does. The maps are still written to device memory in the forward;
-//! a fused kernel that never writes them is not built yet (docs/gpu.md).
+//! time, as the host op does. On the CubeCL backends the op runs as fused kernels instead
+//! ([`super::fused`]), which never write a map and keep per-row statistics for backward;
+//! the one-map composition remains their fallback and the other side of their tests.
 
 // burn marks ndarray deprecated; it stays one of our supported CPU backends.
 #![allow(deprecated)]
@@ -14,10 +15,14 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Autodiff, Backend, Scalar, Shape, Slice, TensorMetadata, backend_extension};
+use burn::backend::{
+    Autodiff, AutodiffBackend, Backend, Scalar, Shape, Slice, TensorMetadata, backend_extension,
+};
 
 /// `V X^T` with `X = softmax(sum_j softmax(scale Q^T K_j))` (or the mean over `j` for
-/// `mean`), every softmax over the `M` key positions, in the backend's ops.
+/// `mean`), every softmax over the `M` key positions, on the backend's device. `fused` asks
+/// for the fused kernels where the backend has them (the CubeCL ones, for inputs that fit
+/// their shared memory); otherwise the one-map composition of the backend's ops runs.
 #[backend_extension(
     Flex: cfg(feature = "flex"),
     NdArray: cfg(feature = "ndarray"),
@@ -33,10 +38,37 @@ pub trait DeviceStructureOps: Backend {
         v: FloatTensor<Self>,
         scale: f32,
         mean: bool,
+        fused: bool,
     ) -> FloatTensor<Self>;
+
+    /// The output and what the backward rebuilds the maps from: the map `X` `[B, N, M]`
+    /// (the one-map path), or each row's softmax statistics `[B, N, 2K + 1]` (fused).
+    fn device_structure_forward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>);
+
+    /// The gradients of `q`, `keys` and `v`, from the forward's inputs, what it saved
+    /// ([`DeviceStructureOps::device_structure_forward`] with the same `fused`) and the
+    /// output's gradient `d_out` `[B, C, N]`.
+    #[allow(clippy::too_many_arguments)]
+    fn device_structure_backward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        saved: FloatTensor<Self>,
+        d_out: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
 }
 
-/// The same forward, in each backend's own ops.
+/// The one-map composition on a backend without fused kernels.
 macro_rules! device_structure_for {
     ($backend:ty) => {
         impl DeviceStructureOps for $backend {
@@ -46,8 +78,33 @@ macro_rules! device_structure_for {
                 v: FloatTensor<Self>,
                 scale: f32,
                 mean: bool,
+                _fused: bool,
             ) -> FloatTensor<Self> {
                 forward::<Self>(q, keys, v, scale, mean).0
+            }
+
+            fn device_structure_forward(
+                q: FloatTensor<Self>,
+                keys: FloatTensor<Self>,
+                v: FloatTensor<Self>,
+                scale: f32,
+                mean: bool,
+                _fused: bool,
+            ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+                forward::<Self>(q, keys, v, scale, mean)
+            }
+
+            fn device_structure_backward(
+                q: FloatTensor<Self>,
+                keys: FloatTensor<Self>,
+                v: FloatTensor<Self>,
+                x: FloatTensor<Self>,
+                d_out: FloatTensor<Self>,
+                scale: f32,
+                mean: bool,
+                _fused: bool,
+            ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+                backward::<Self>(q, keys, v, x, d_out, scale, mean)
             }
         }
     };
@@ -57,8 +114,53 @@ macro_rules! device_structure_for {
 device_structure_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
 device_structure_for!(burn::backend::NdArray);
+
+/// The fused kernels where they serve the inputs, the one-map composition otherwise.
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
-device_structure_for!(burn::backend::Cube);
+impl DeviceStructureOps for burn::backend::Cube {
+    fn device_structure_attention(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> FloatTensor<Self> {
+        Self::device_structure_forward(q, keys, v, scale, mean, fused).0
+    }
+
+    fn device_structure_forward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        if fused && super::fused::fused_serves(&q, &keys, &v) {
+            super::fused::fused_forward(q, keys, v, scale, mean)
+        } else {
+            forward::<Self>(q, keys, v, scale, mean)
+        }
+    }
+
+    fn device_structure_backward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        saved: FloatTensor<Self>,
+        d_out: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        if fused && super::fused::fused_serves(&q, &keys, &v) {
+            super::fused::fused_backward(q, keys, v, saved, d_out, scale, mean)
+        } else {
+            backward::<Self>(q, keys, v, saved, d_out, scale, mean)
+        }
+    }
+}
 
 /// Key frame `j` of `keys` `[B, K, D, M]` as `[B, D, M]`.
 fn key_frame<B: Backend>(keys: &FloatTensor<B>, j: usize) -> FloatTensor<B> {
@@ -120,12 +222,57 @@ fn softmax_backward<B: Backend>(p: FloatTensor<B>, g: FloatTensor<B>) -> FloatTe
     B::float_mul(p, B::float_sub(g, dot))
 }
 
+/// The one-map backward from the map `X`: the gradients of `q`, `keys` and `v`, each key
+/// frame's inner softmax recomputed in turn.
+fn backward<B: Backend>(
+    q: FloatTensor<B>,
+    keys: FloatTensor<B>,
+    v: FloatTensor<B>,
+    x: FloatTensor<B>,
+    d_out: FloatTensor<B>,
+    scale: f32,
+    mean: bool,
+) -> (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>) {
+    let frames = keys.shape().dims::<4>()[1];
+    // out = V X^T: dV = dOut X, dX = dOut^T V.
+    let dv = B::float_matmul(d_out.clone(), x.clone());
+    let dx = B::float_matmul(B::float_swap_dims(d_out, 1, 2), v);
+    // The sum's gradient: through the outer softmax, or the mean's 1/K.
+    let d_sum = if mean {
+        B::float_div_scalar(dx, Scalar::Float(frames as f64))
+    } else {
+        softmax_backward::<B>(x, dx)
+    };
+    let q_t = B::float_swap_dims(q.clone(), 1, 2);
+    let s = Scalar::Float(f64::from(scale));
+    let mut dq: Option<FloatTensor<B>> = None;
+    let mut dkeys = Vec::with_capacity(frames);
+    for j in 0..frames {
+        // dL_j = scale P_j (dS - rowsum(P_j dS)), P_j recomputed.
+        let key = key_frame::<B>(&keys, j);
+        let p = inner_map::<B>(&q_t, key.clone(), scale);
+        let dl = B::float_mul_scalar(softmax_backward::<B>(p, d_sum.clone()), s);
+        // L_j = Q^T K_j: dQ += K_j dL_j^T.
+        let term = B::float_matmul(key, B::float_swap_dims(dl.clone(), 1, 2));
+        dq = Some(match dq {
+            None => term,
+            Some(acc) => B::float_add(acc, term),
+        });
+        // dK_j = Q dL_j, `[B, D, M]`.
+        let dk = B::float_matmul(q.clone(), dl);
+        let [b, d, m] = dk.shape().dims::<3>();
+        dkeys.push(B::float_reshape(dk, Shape::new([b, 1, d, m])));
+    }
+    let dq = dq.expect("at least one key frame");
+    (dq, B::float_cat(dkeys, 1), dv)
+}
+
 /// Our backward for [`DeviceStructureOps::device_structure_attention`]: parents
-/// `[q, keys, v]`, state `(q, keys, v, X, scale, mean)`.
+/// `[q, keys, v]`, state `(q, keys, v, saved, scale, mean, fused)`.
 #[derive(Debug)]
 struct DeviceStructureBackward;
 
-impl<B: Backend> Backward<B, 3> for DeviceStructureBackward {
+impl<B: DeviceStructureOps> Backward<B, 3> for DeviceStructureBackward {
     type State = (
         FloatTensor<B>,
         FloatTensor<B>,
@@ -133,56 +280,19 @@ impl<B: Backend> Backward<B, 3> for DeviceStructureBackward {
         FloatTensor<B>,
         f32,
         bool,
+        bool,
     );
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let [node_q, node_k, node_v] = ops.parents;
         let d_out = grads.consume::<B>(&ops.node);
-        let (q, keys, v, x, scale, mean) = ops.state;
-        let frames = keys.shape().dims::<4>()[1];
-        // out = V X^T: dV = dOut X, dX = dOut^T V.
-        if let Some(node) = node_v {
-            grads.register::<B>(node.id, B::float_matmul(d_out.clone(), x.clone()));
-        }
-        if node_q.is_none() && node_k.is_none() {
-            return;
-        }
-        let dx = B::float_matmul(B::float_swap_dims(d_out, 1, 2), v);
-        // The sum's gradient: through the outer softmax, or the mean's 1/K.
-        let d_sum = if mean {
-            B::float_div_scalar(dx, Scalar::Float(frames as f64))
-        } else {
-            softmax_backward::<B>(x, dx)
-        };
-        let q_t = B::float_swap_dims(q.clone(), 1, 2);
-        let s = Scalar::Float(f64::from(scale));
-        let mut dq: Option<FloatTensor<B>> = None;
-        let mut dkeys = Vec::with_capacity(frames);
-        for j in 0..frames {
-            // dL_j = scale P_j (dS - rowsum(P_j dS)), P_j recomputed.
-            let key = key_frame::<B>(&keys, j);
-            let p = inner_map::<B>(&q_t, key.clone(), scale);
-            let dl = B::float_mul_scalar(softmax_backward::<B>(p, d_sum.clone()), s);
-            if node_q.is_some() {
-                // L_j = Q^T K_j: dQ += K_j dL_j^T.
-                let term = B::float_matmul(key, B::float_swap_dims(dl.clone(), 1, 2));
-                dq = Some(match dq {
-                    None => term,
-                    Some(acc) => B::float_add(acc, term),
-                });
+        let (q, keys, v, saved, scale, mean, fused) = ops.state;
+        let (dq, dkeys, dv) =
+            B::device_structure_backward(q, keys, v, saved, d_out, scale, mean, fused);
+        for (node, grad) in [(node_q, dq), (node_k, dkeys), (node_v, dv)] {
+            if let Some(node) = node {
+                grads.register::<B>(node.id, grad);
             }
-            if node_k.is_some() {
-                // dK_j = Q dL_j, `[B, D, M]`.
-                let dk = B::float_matmul(q.clone(), dl);
-                let [b, d, m] = dk.shape().dims::<3>();
-                dkeys.push(B::float_reshape(dk, Shape::new([b, 1, d, m])));
-            }
-        }
-        if let (Some(node), Some(dq)) = (node_q, dq) {
-            grads.register::<B>(node.id, dq);
-        }
-        if let Some(node) = node_k {
-            grads.register::<B>(node.id, B::float_cat(dkeys, 1));
         }
     }
 }
@@ -194,6 +304,7 @@ impl<B: DeviceStructureOps, C: CheckpointStrategy> DeviceStructureOps for Autodi
         v: FloatTensor<Self>,
         scale: f32,
         mean: bool,
+        fused: bool,
     ) -> FloatTensor<Self> {
         let nodes = [q.node(), keys.node(), v.node()];
         let (q, keys, v) = (
@@ -207,12 +318,67 @@ impl<B: DeviceStructureOps, C: CheckpointStrategy> DeviceStructureOps for Autodi
             .stateful()
         {
             OpsKind::Tracked(prep) => {
-                let (out, x) = forward::<B>(q.clone(), keys.clone(), v.clone(), scale, mean);
-                prep.finish((q, keys, v, x, scale, mean), out)
+                let (out, saved) = B::device_structure_forward(
+                    q.clone(),
+                    keys.clone(),
+                    v.clone(),
+                    scale,
+                    mean,
+                    fused,
+                );
+                prep.finish((q, keys, v, saved, scale, mean, fused), out)
             }
-            OpsKind::UnTracked(prep) => {
-                prep.finish(B::device_structure_attention(q, keys, v, scale, mean))
-            }
+            OpsKind::UnTracked(prep) => prep.finish(B::device_structure_attention(
+                q, keys, v, scale, mean, fused,
+            )),
         }
+    }
+
+    // The building blocks run on the inner backend and carry no graph: the tracked op is
+    // `device_structure_attention`, whose backward calls them.
+    fn device_structure_forward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        let (out, saved) = B::device_structure_forward(
+            q.into_primitive(),
+            keys.into_primitive(),
+            v.into_primitive(),
+            scale,
+            mean,
+            fused,
+        );
+        (Self::from_inner(out), Self::from_inner(saved))
+    }
+
+    fn device_structure_backward(
+        q: FloatTensor<Self>,
+        keys: FloatTensor<Self>,
+        v: FloatTensor<Self>,
+        saved: FloatTensor<Self>,
+        d_out: FloatTensor<Self>,
+        scale: f32,
+        mean: bool,
+        fused: bool,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let (dq, dkeys, dv) = B::device_structure_backward(
+            q.into_primitive(),
+            keys.into_primitive(),
+            v.into_primitive(),
+            saved.into_primitive(),
+            d_out.into_primitive(),
+            scale,
+            mean,
+            fused,
+        );
+        (
+            Self::from_inner(dq),
+            Self::from_inner(dkeys),
+            Self::from_inner(dv),
+        )
     }
 }

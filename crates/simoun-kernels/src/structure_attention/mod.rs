@@ -7,12 +7,17 @@
 //! score GEMMs and inner softmaxes, their sum and the outer softmax stay in per-thread
 //! scratch, and only `X` is kept for backward (the inner softmaxes are recomputed there),
 //! so a tracked pass holds one `N x M` map per item (0.77 GB at batch 128 on DMControl's
-//! 35x35 maps). On the GPU backends ([`device`]) burn's ops compute the same composition
-//! with our backward, which keeps only `X` and recomputes the inner softmaxes as the host
-//! op does; burn's composition ([`structure_attention_composed`]) serves the query axis.
+//! 35x35 maps). On the GPU backends it runs as fused CubeCL kernels (`fused`, with the
+//! `wgpu` or `cuda` feature) that never write a map and keep per-row softmax statistics
+//! for backward. [`device`] also holds the one-map composition of the backend's ops with our
+//! backward, which keeps only `X` and recomputes the inner softmaxes as the host op does
+//! (the fused kernels' fallback and reference); burn's composition
+//! ([`structure_attention_composed`]) serves the query axis.
 
 pub mod device;
 pub mod extension;
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+pub mod fused;
 pub mod host;
 
 pub use device::DeviceStructureOps;
@@ -52,17 +57,42 @@ pub enum SoftmaxAxis {
 }
 
 /// Which implementation [`structure_attention`]'s caller asks for: the backend's own
-/// (`Auto`: the host op on the CPU backends, the one-map op on the GPU ones), or burn's
-/// composition everywhere, which keeps every intermediate map for backward (the reference,
-/// and the other side of `bench attention`'s comparison).
+/// (`Auto`: the host op on the CPU backends, the fused kernels on the GPU ones), the
+/// one-map composition with our backward, or burn's composition everywhere, which keeps
+/// every intermediate map for backward (the reference, and the other side of `bench
+/// attention`'s comparison).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum AttentionPath {
     /// The backend's own op.
     #[default]
     Auto,
+    /// burn's ops with our backward, which keeps one map ([`structure_attention_one_map`]);
+    /// the query axis runs as burn's composition.
+    OneMap,
     /// burn's composition of its ops.
     Composed,
+}
+
+/// [`structure_attention`] by the implementation `path` names.
+pub fn structure_attention_by(
+    path: AttentionPath,
+    q: Tensor<3>,
+    keys: Tensor<4>,
+    v: Tensor<3>,
+    scale: f64,
+    outer: OuterNorm,
+    axis: SoftmaxAxis,
+) -> Tensor<3> {
+    match (path, axis) {
+        (AttentionPath::Auto, _) => structure_attention(q, keys, v, scale, outer, axis),
+        (AttentionPath::OneMap, SoftmaxAxis::Keys) => {
+            structure_attention_one_map(q, keys, v, scale, outer)
+        }
+        (AttentionPath::OneMap | AttentionPath::Composed, _) => {
+            structure_attention_composed(q, keys, v, scale, outer, axis)
+        }
+    }
 }
 
 /// Eq. 4-5's structure masks: `V X^T` with `X = outer(sum_j softmax(scale Q^T K_j))`
@@ -88,7 +118,7 @@ pub fn structure_attention(
             outer == OuterNorm::Mean,
         ))
     } else if axis == SoftmaxAxis::Keys && device_ops_serve(&q.device()) {
-        structure_attention_one_map(q, keys, v, scale, outer)
+        device_structure_attention(q, keys, v, scale, outer, true)
     } else {
         structure_attention_composed(q, keys, v, scale, outer, axis)
     }
@@ -111,13 +141,26 @@ fn device_ops_serve(device: &burn::tensor::Device) -> bool {
 
 /// [`structure_attention`] over the key axis in the backend's own ops with our backward
 /// ([`DeviceStructureOps`]): a tracked pass keeps one `[B, N, M]` map for backward. The
-/// GPU backends' path; on the CPU backends, for its tests against the composition.
+/// GPU backends' fallback where the fused kernels do not serve; on the CPU backends, for
+/// its tests against the composition.
 pub fn structure_attention_one_map(
     q: Tensor<3>,
     keys: Tensor<4>,
     v: Tensor<3>,
     scale: f64,
     outer: OuterNorm,
+) -> Tensor<3> {
+    device_structure_attention(q, keys, v, scale, outer, false)
+}
+
+/// [`DeviceStructureOps`] on `q`'s device, fused where asked and served.
+fn device_structure_attention(
+    q: Tensor<3>,
+    keys: Tensor<4>,
+    v: Tensor<3>,
+    scale: f64,
+    outer: OuterNorm,
+    fused: bool,
 ) -> Tensor<3> {
     Tensor::from_dispatch(
         <Dispatch as DeviceStructureOps>::device_structure_attention(
@@ -126,6 +169,7 @@ pub fn structure_attention_one_map(
             v.into_dispatch(),
             scale as f32,
             outer == OuterNorm::Mean,
+            fused,
         ),
     )
 }
