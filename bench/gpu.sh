@@ -5,6 +5,8 @@
 #   A. `bench update` on cuda beside the PyTorch reference on the same card (b128 and b64,
 #      84x84, the paper's module at full resolution), each process's peak GPU memory;
 #   B. the same update on wgpu (our side only; the reference is A's);
+#   D. the update with the structure attention's one-map path instead of the fused kernels
+#      (cuda, or wgpu without a card), at the first batch: what the fused kernels change;
 #   C. a short cartpole-swingup training on the GPU: env steps/s and updates/s.
 # Usage: bench/gpu.sh [--small]   from the repository root.
 #   --small: tiny sizes, for a software Vulkan adapter (lavapipe), where it proves that the
@@ -59,12 +61,16 @@ if [ "$SMALL" = 1 ]; then
   TRAIN=(--set total_env_steps=2400 --set init_transitions=100 --set batch_size=8
          --set frame_size=40 --set render_size=48 --set agent.encoder.height=40
          --set agent.encoder.width=40 --set eval_every=100000)
-  T_UPDATE=300 T_TRAIN=240
+  ONE_BATCH=(--batch 8 --encoder-batch 8 --size 40 --repeats 1)
+  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_TRAIN=240
 else
   SIZES=(--batch 128,64 --encoder-batch 128 --size 84 --repeats 3)
+  ONE_BATCH=(--batch 128 --encoder-batch 128 --size 84 --repeats 3)
   TRAIN=(--set total_env_steps=500000 --set eval_every=1000000)
-  T_UPDATE=200 T_TRAIN=110
+  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=80 T_TRAIN=100
 fi
+BACKEND=wgpu
+[ "$CUDA" = 1 ] && BACKEND=cuda
 
 # Per-process GPU memory every 250 ms while a step runs (nvidia-smi only).
 MEM="$OUT/gpu-memory.csv"
@@ -100,15 +106,20 @@ fi
 
 # B. wgpu, our side alone.
 start_sampler wgpu-update
-timed wgpu-update timeout "$T_UPDATE" "$SIMOUN" bench update --backend wgpu --skip-reference true "${SIZES[@]}" \
+timed wgpu-update timeout "$T_WGPU" "$SIMOUN" bench update --backend wgpu --skip-reference true "${SIZES[@]}" \
   2>&1 | tee "$OUT/bench-update-wgpu.txt"
 say "wgpu update bench exit ${PIPESTATUS[0]}"
 stop_sampler wgpu-update
+
+# D. The one-map structure attention in place of the fused kernels, our side alone.
+start_sampler one-map-update
+timed one-map-update timeout "$T_ONE_MAP" "$SIMOUN" bench update --backend "$BACKEND" --skip-reference true \
+  --attention one-map "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-one-map.txt"
+say "one-map update bench on $BACKEND exit ${PIPESTATUS[0]}"
+stop_sampler one-map-update
 grep -h "peak host RSS" "$OUT"/bench-update-*.txt >> "$SUMMARY" || true
 
 # C. A short training run, timed from its own progress lines.
-BACKEND=wgpu
-[ "$CUDA" = 1 ] && BACKEND=cuda
 RUN=$(mktemp -d)/run
 # Each line timestamped as it comes, so `tr` must not hold its output back.
 LINEBUF=()

@@ -29,8 +29,7 @@ use serde::{Deserialize, Serialize};
 use simoun_kernels::attention::attention;
 use simoun_kernels::conv::ConvChoice;
 use simoun_kernels::structure_attention::{
-    AttentionPath, OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
-    structure_map,
+    AttentionPath, OuterNorm, SoftmaxAxis, structure_attention_by, structure_map,
 };
 
 /// Which interaction runs between the paths.
@@ -136,8 +135,8 @@ pub struct InteractionConfig {
     /// The axis Eq. 4's softmaxes normalise (structural only).
     #[config(default = "SoftmaxAxis::Keys")]
     pub axis: SoftmaxAxis,
-    /// The structural module's attention implementation (the backend's own, or burn's
-    /// composition).
+    /// The structural module's attention implementation (the backend's own, the one-map
+    /// composition, or burn's).
     #[config(default = "AttentionPath::Auto")]
     pub attention: AttentionPath,
 }
@@ -454,11 +453,8 @@ impl Interaction {
         let (query, keys) = self.queries_and_keys(s, appearance);
         let values = self.pool(values);
         let [_, _, hp, wp] = values.dims();
-        let attend = match self.attention {
-            AttentionPath::Auto => structure_attention,
-            AttentionPath::Composed => structure_attention_composed,
-        };
-        let masks = attend(
+        let masks = structure_attention_by(
+            self.attention,
             query,
             keys,
             values.reshape([b, c, hp * wp]),

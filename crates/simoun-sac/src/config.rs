@@ -136,8 +136,9 @@ pub struct EncoderSettings {
     #[serde(default, skip_serializing_if = "is_default")]
     pub motion_input: MotionInput,
     /// The structural module's attention implementation: `"auto"` (absent; the host op on
-    /// the CPU backends, the one-map op on the GPU ones) or `"composed"` (burn's
-    /// composition, which keeps every intermediate map for backward; for comparisons).
+    /// the CPU backends, the fused kernels on the GPU ones), `"one-map"` (burn's ops with
+    /// our backward, which keeps one map) or `"composed"` (burn's composition, which keeps
+    /// every intermediate map for backward); the last two for comparisons.
     #[serde(default, skip_serializing_if = "is_default")]
     pub interaction_attention: AttentionPath,
 }

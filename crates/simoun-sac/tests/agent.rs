@@ -394,27 +394,23 @@ fn l_pi_leaves_the_encoder_alone_and_each_auxiliary_loss_moves_it() {
 }
 
 /// `interaction_attention = "composed"` (burn's composition of the structure attention)
-/// and the default (the host op here) give one agent the same auxiliary losses on the
-/// same weights and batch (with a nonzero beta, so the masks reach the features): the
-/// switch changes how the attention is computed, not what.
+/// and `"one-map"` (burn's ops with our backward) each give one agent the same auxiliary
+/// losses as the default (the host op here) on the same weights and batch (with a nonzero
+/// beta, so the masks reach the features): the switch changes how the attention is
+/// computed, not what.
 #[test]
-fn the_composed_attention_gives_the_host_ops_losses() {
+fn the_composed_and_one_map_attentions_give_the_host_ops_losses() {
     let _turn = rng_turn();
     let device = Device::flex().autodiff();
     let mut config = AgentConfig::simoun_dmc(3, 32);
     config.hidden_dim = 32;
     config.aux_hidden_dim = 32;
     if let Some(e) = &mut config.encoder {
-        e.interaction_attention = simoun_nn::AttentionPath::Composed;
         // A nonzero beta, so that the masks reach the features.
         e.beta = simoun_nn::BetaMode::Fixed(0.5);
     }
-    let mut composed = Agent::new(config.clone(), 0, 2, &device, 0).unwrap();
-    if let Some(e) = &mut config.encoder {
-        e.interaction_attention = simoun_nn::AttentionPath::Auto;
-    }
-    let mut auto = Agent::new(config, 0, 2, &device, 0).unwrap();
-    composed.restore(&auto.snapshot().unwrap()).unwrap();
+    let mut auto = Agent::new(config.clone(), 0, 2, &device, 0).unwrap();
+    let snapshot = auto.snapshot().unwrap();
     let mut rng = StdRng::seed_from_u64(4);
     let (b, k) = (4, 3);
     let shape = [b, k, 3, 32, 32];
@@ -433,11 +429,23 @@ fn the_composed_attention_gives_the_host_ops_losses() {
         ]
         .map(Option::unwrap)
     };
-    let (a, c) = (losses(&mut auto), losses(&mut composed));
-    for (what, (x, y)) in ["L_tran", "L_con", "L_re"].iter().zip(a.iter().zip(&c)) {
-        assert!(
-            (x - y).abs() <= 1e-4 * x.abs().max(1.0),
-            "{what}: host op {x} vs composed {y}"
-        );
+    let a = losses(&mut auto);
+    for path in [
+        simoun_nn::AttentionPath::Composed,
+        simoun_nn::AttentionPath::OneMap,
+    ] {
+        let mut other_config = config.clone();
+        if let Some(e) = &mut other_config.encoder {
+            e.interaction_attention = path;
+        }
+        let mut other = Agent::new(other_config, 0, 2, &device, 0).unwrap();
+        other.restore(&snapshot).unwrap();
+        let c = losses(&mut other);
+        for (what, (x, y)) in ["L_tran", "L_con", "L_re"].iter().zip(a.iter().zip(&c)) {
+            assert!(
+                (x - y).abs() <= 1e-4 * x.abs().max(1.0),
+                "{what}: host op {x} vs {path:?} {y}"
+            );
+        }
     }
 }

@@ -35,15 +35,14 @@ pub struct AttentionBenchArgs {
 }
 
 /// The paths a backend has: the op `structure_attention` dispatches to (the host op on
-/// the CPU backends, the one-map device op on the GPU ones), the device op, and burn's
+/// the CPU backends, the fused kernels on the GPU ones), the one-map device op, and burn's
 /// composition.
 fn paths(backend: &str, update: bool) -> Vec<&'static str> {
-    if update {
-        return vec!["auto", "composed"];
-    }
-    match backend {
-        "flex" | "ndarray" => vec!["host", "one-map", "composed"],
-        _ => vec!["one-map", "composed"],
+    match (backend, update) {
+        ("flex" | "ndarray", true) => vec!["auto", "composed"],
+        ("flex" | "ndarray", false) => vec!["host", "one-map", "composed"],
+        (_, true) => vec!["auto", "one-map", "composed"],
+        (_, false) => vec!["fused", "one-map", "composed"],
     }
 }
 
@@ -121,10 +120,10 @@ pub fn bench_attention(args: &AttentionBenchArgs) -> Result<()> {
         );
         rows.push((path, retained, peak));
     }
-    let ours = if args.update_size.is_some() {
-        "auto"
-    } else {
-        "one-map"
+    let ours = match (args.update_size, rows.first()) {
+        (Some(_), _) => "auto",
+        (None, Some(first)) => first.0,
+        (None, None) => "one-map",
     };
     if let (Some(one), Some(composed)) = (
         rows.iter().find(|r| r.0 == ours),
@@ -158,12 +157,15 @@ fn measure(args: &AttentionBenchArgs, path: &str) -> Result<(f64, f64, f64)> {
     let scale = 1.0 / (c as f64).sqrt();
     let (q2, k2, v2) = (q.clone(), keys.clone(), v.clone());
     let out = match path {
-        "host" => structure_attention(q2, k2, v2, scale, OuterNorm::Softmax, SoftmaxAxis::Keys),
+        // What `structure_attention` runs on the backend: the host op or the fused kernels.
+        "host" | "fused" => {
+            structure_attention(q2, k2, v2, scale, OuterNorm::Softmax, SoftmaxAxis::Keys)
+        }
         "one-map" => structure_attention_one_map(q2, k2, v2, scale, OuterNorm::Softmax),
         "composed" => {
             structure_attention_composed(q2, k2, v2, scale, OuterNorm::Softmax, SoftmaxAxis::Keys)
         }
-        other => bail!("--only: unknown path `{other}` (host, one-map, composed)"),
+        other => bail!("--only: unknown path `{other}` (host, fused, one-map, composed)"),
     };
     sync(out.clone());
     let retained = resident_mb("VmRSS")? - baseline;
@@ -181,14 +183,17 @@ unsafe extern "C" {
 }
 
 /// `(baseline, retained, peak)` in MB of one Simoun update with the attention `path`
-/// (`auto`, `composed`): the resident set once the agent and its batch exist, its growth
+/// (`auto`, `one-map`, `composed`): the resident set once the agent and its batch exist, its growth
 /// over the update (what the update leaves: optimizer moments on their first step), and
 /// the high-water mark's growth.
 fn measure_update(args: &AttentionBenchArgs, path: &str, size: usize) -> Result<(f64, f64, f64)> {
     let attention = match path {
         "auto" => AttentionPath::Auto,
+        "one-map" => AttentionPath::OneMap,
         "composed" => AttentionPath::Composed,
-        other => bail!("--only: unknown path `{other}` with --update-size (auto, composed)"),
+        other => {
+            bail!("--only: unknown path `{other}` with --update-size (auto, one-map, composed)")
+        }
     };
     let device = crate::trainer::device(&args.backend)?.autodiff();
     let mut config = simoun_sac::AgentConfig::simoun_dmc(3, size);

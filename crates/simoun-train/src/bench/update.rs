@@ -12,6 +12,7 @@ use burn::tensor::{Device, Distribution, Tensor};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use simoun_kernels::conv::{ConvChoice, ConvImplementation, direct_kernels_available};
+use simoun_kernels::structure_attention::AttentionPath;
 use simoun_nn::{ConvTrunk, ConvTrunkConfig, FeatureHead, FeatureHeadConfig, InteractionKind};
 use simoun_replay::{ReplayBuffer, ReplayConfig};
 use simoun_sac::{Agent, AgentConfig};
@@ -50,6 +51,8 @@ pub struct UpdateBenchArgs {
     pub skip_reference: bool,
     /// The interactive module both sides run (`structural`, the paper's, or `gated-r1`).
     pub interaction: InteractionKind,
+    /// Our side's structure attention implementation (`interaction_attention`).
+    pub attention: AttentionPath,
     /// The venv's Python, for the PyTorch reference.
     pub python: PathBuf,
     /// The repository root (where `bench/python` lives).
@@ -193,6 +196,7 @@ fn time_full_update(
     size: usize,
     repeats: usize,
     interaction: InteractionKind,
+    attention: AttentionPath,
     conv: ConvChoice,
 ) -> Result<f64> {
     let frame_len = 3 * size * size;
@@ -217,6 +221,9 @@ fn time_full_update(
     if let Some(e) = &mut config.encoder {
         e.interaction = interaction;
         e.conv = conv;
+        if interaction == InteractionKind::Structural {
+            e.interaction_attention = attention;
+        }
     }
     let mut agent = Agent::new(config, 0, 1, device, 0)?;
     let mut times = Vec::new();
@@ -319,6 +326,7 @@ fn measure_round(args: &UpdateBenchArgs, rows: &[Row]) -> Result<Round> {
                 args.size,
                 args.repeats,
                 args.interaction,
+                args.attention,
                 row.variant.conv(),
             )?
         });
@@ -363,8 +371,13 @@ pub fn bench_update(args: &UpdateBenchArgs) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let rounds = args.rounds.max(1);
     println!(
-        "bench update: {s}x{s} frames, k = 3, Simoun with every loss, interaction {} | {cores} cores | median of {} after {WARM_UP} warm-ups{}",
+        "bench update: {s}x{s} frames, k = 3, Simoun with every loss, interaction {}{} | {cores} cores | median of {} after {WARM_UP} warm-ups{}",
         interaction_name(args.interaction),
+        match args.attention {
+            AttentionPath::Auto => "",
+            AttentionPath::OneMap => " (attention one-map)",
+            AttentionPath::Composed => " (attention composed)",
+        },
         args.repeats,
         if rounds > 1 {
             format!(", {rounds} rounds: median over rounds (ratio range)")

@@ -3,6 +3,7 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use signal_hook::consts::{SIGINT, SIGTERM};
+use simoun_kernels::structure_attention::AttentionPath;
 use simoun_nn::InteractionKind;
 use simoun_train::bench::{
     AttentionBenchArgs, EnvBenchArgs, ReplayBenchArgs, StateUpdateBenchArgs, UpdateBenchArgs,
@@ -213,7 +214,8 @@ enum BenchPart {
     /// `--observation state`, one state-vector SAC update and one action instead.
     Update(UpdateArgs),
     /// The memory one tracked structure attention (Eq. 4-5) retains for its backward and
-    /// its peak, per path (the host op, the GPU backends' one-map op, burn's composition).
+    /// its peak, per path (the host op or the GPU backends' fused kernels, the one-map op,
+    /// burn's composition).
     Attention {
         /// Backend (flex, ndarray, or wgpu / cuda in a GPU build).
         #[arg(long, default_value = "flex")]
@@ -248,6 +250,18 @@ enum BenchInteraction {
     /// The earlier reconstruction.
     #[value(name = "gated-r1")]
     GatedR1,
+}
+
+/// `bench update --attention`: `agent.encoder.interaction_attention`'s values.
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum BenchAttention {
+    /// The backend's own op: the host op on the CPU, the fused kernels on a GPU.
+    Auto,
+    /// burn's ops with our backward, which keeps one map.
+    #[value(name = "one-map")]
+    OneMap,
+    /// burn's composition.
+    Composed,
 }
 
 #[derive(Args, Debug)]
@@ -305,6 +319,10 @@ struct UpdateArgs {
     /// The interactive module on both sides.
     #[arg(long, value_enum, default_value_t = BenchInteraction::Structural)]
     interaction: BenchInteraction,
+    /// Our side's structure attention (`agent.encoder.interaction_attention`): auto (the
+    /// host op or the fused GPU kernels), one-map or composed.
+    #[arg(long, value_enum, default_value_t = BenchAttention::Auto)]
+    attention: BenchAttention,
 }
 
 fn main() -> Result<()> {
@@ -742,6 +760,11 @@ fn bench(part: BenchPart) -> Result<()> {
                 interaction: match a.interaction {
                     BenchInteraction::Structural => InteractionKind::Structural,
                     BenchInteraction::GatedR1 => InteractionKind::GatedR1,
+                },
+                attention: match a.attention {
+                    BenchAttention::Auto => AttentionPath::Auto,
+                    BenchAttention::OneMap => AttentionPath::OneMap,
+                    BenchAttention::Composed => AttentionPath::Composed,
                 },
                 python: a.reference_python.unwrap_or(python),
                 root,
