@@ -4,10 +4,13 @@
 # `cargo xtask setup`; it builds `simoun` with the GPU backends and copies in the libraries
 # the binary loads (MuJoCo, the Python it was linked against) and the dm_control XMLs of
 # the task the script trains on.
-# Usage: bench/gpu-bundle.sh            (FEATURES=wgpu,cuda by default; OUT=.gpu-bundle)
+# Usage: bench/gpu-bundle.sh            (FEATURES=wgpu by default; OUT=.gpu-bundle)
+# FEATURES=wgpu,cuda adds burn's CUDA runtime, whose build downloads tracel's LLVM bundle
+# from GitHub (cubecl-llvm's build script): it needs the internet, or that archive in
+# ~/.cache/tracel, so it does not build where only the package registries are reachable.
 set -euo pipefail
 cd "$(git -C "$(dirname "$0")" rev-parse --show-toplevel)"
-FEATURES=${FEATURES:-wgpu,cuda}
+FEATURES=${FEATURES:-wgpu}
 OUT=${OUT:-.gpu-bundle}
 
 cargo build --release -p simoun-train --features "$FEATURES" --bin simoun

@@ -4,7 +4,8 @@
 # Rust is), and the machine's own Python with PyTorch for the reference:
 #   A. `bench update` on cuda beside the PyTorch reference on the same card (b128 and b64,
 #      84x84, the paper's module at full resolution), each process's peak GPU memory;
-#   B. the same update on wgpu (our side only; the reference is A's);
+#   B. the same update on wgpu (our side only; the reference is A's; beside the reference
+#      on the card when the bundle has no cuda backend, and then A is skipped);
 #   D. the update with the structure attention's one-map path instead of the fused kernels
 #      (cuda, or wgpu without a card), at the first batch: what the fused kernels change;
 #   C. a short cartpole-swingup training on the GPU: env steps/s and updates/s.
@@ -55,6 +56,11 @@ if command -v nvidia-smi >/dev/null && nvidia-smi -L >/dev/null 2>&1; then
 else
   say "card: none (no nvidia-smi): wgpu on whatever Vulkan adapter there is"
 fi
+# Whether the bundle has burn's CUDA runtime (its build needs the internet; see
+# bench/gpu-bundle.sh). Without it the card runs wgpu, beside PyTorch on cuda.
+CUDA_BUILD=0
+grep -q "features=[^ ]*cuda" "$BUNDLE/BUILD" 2>/dev/null && CUDA_BUILD=1
+[ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 0 ] && say "the bundle has no cuda backend: A is skipped, B runs beside PyTorch on cuda"
 
 if [ "$SMALL" = 1 ]; then
   SIZES=(--batch 8,4 --encoder-batch 8 --size 40 --repeats 1)
@@ -70,7 +76,7 @@ else
   T_UPDATE=200 T_WGPU=120 T_ONE_MAP=80 T_TRAIN=100
 fi
 BACKEND=wgpu
-[ "$CUDA" = 1 ] && BACKEND=cuda
+[ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ] && BACKEND=cuda
 
 # Per-process GPU memory every 250 ms while a step runs (nvidia-smi only).
 MEM="$OUT/gpu-memory.csv"
@@ -96,7 +102,7 @@ stop_sampler() {
 }
 
 # A. cuda beside PyTorch on the same card.
-if [ "$CUDA" = 1 ]; then
+if [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ]; then
   start_sampler cuda-update
   timed cuda-update timeout "$T_UPDATE" "$SIMOUN" bench update --backend cuda --reference-device cuda \
     --reference-python "$PYTHON" "${SIZES[@]}" 2>&1 | tee "$OUT/bench-update-cuda.txt"
@@ -104,9 +110,14 @@ if [ "$CUDA" = 1 ]; then
   stop_sampler cuda-update
 fi
 
-# B. wgpu, our side alone.
+# B. wgpu: our side alone, or beside PyTorch on the card when A did not run.
+REFERENCE=(--skip-reference true)
+if [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 0 ]; then
+  REFERENCE=(--reference-device cuda --reference-python "$PYTHON")
+  T_WGPU=$T_UPDATE
+fi
 start_sampler wgpu-update
-timed wgpu-update timeout "$T_WGPU" "$SIMOUN" bench update --backend wgpu --skip-reference true "${SIZES[@]}" \
+timed wgpu-update timeout "$T_WGPU" "$SIMOUN" bench update --backend wgpu "${REFERENCE[@]}" "${SIZES[@]}" \
   2>&1 | tee "$OUT/bench-update-wgpu.txt"
 say "wgpu update bench exit ${PIPESTATUS[0]}"
 stop_sampler wgpu-update
