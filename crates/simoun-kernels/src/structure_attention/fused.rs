@@ -570,6 +570,18 @@ impl Dims {
         Self { b, n, m, d, c, k }
     }
 
+    /// Whether the three shapes agree (the kernels index by them unchecked), with at least
+    /// one key frame.
+    fn agree(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
+        let (q, keys, v) = (q.shape(), keys.shape(), v.shape());
+        if q.num_dims() != 3 || keys.num_dims() != 4 || v.num_dims() != 3 {
+            return false;
+        }
+        let ([b, d, _], [kb, k, kd, m], [vb, _, vm]) =
+            (q.dims::<3>(), keys.dims::<4>(), v.dims::<3>());
+        kb == b && vb == b && kd == d && vm == m && k > 0
+    }
+
     /// The largest shared memory (bytes) one of the kernels asks for.
     fn shared_bytes(&self) -> usize {
         let forward = THREADS + self.d + self.m;
@@ -579,13 +591,17 @@ impl Dims {
     }
 }
 
-/// Whether the fused kernels serve these inputs on their device: f32 tensors, and rows of
-/// positions that fit the device's shared memory (DMControl's 1225 positions take 6 KB).
+/// Whether the fused kernels serve these inputs on their device: f32 tensors whose shapes
+/// agree, and rows of positions that fit the device's shared memory (DMControl's 1225
+/// positions take 6 KB). Inputs they do not serve go to the one-map composition, whose
+/// burn ops report a shape mismatch.
 pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
+    if !Dims::agree(q, keys, v) {
+        return false;
+    }
     let dims = Dims::of(q, keys, v);
     let limit = q.client.properties().hardware.max_shared_memory_size;
     [q, keys, v].iter().all(|t| t.dtype == DType::F32)
-        && dims.k > 0
         && dims.shared_bytes() <= limit
         && dims.n <= u16::MAX as usize
         && dims.m <= u16::MAX as usize
