@@ -8,6 +8,7 @@
 #      on the card when the bundle has no cuda backend, and then A is skipped);
 #   D. the update with the structure attention's one-map path instead of the fused kernels
 #      (cuda, or wgpu without a card), at the first batch: what the fused kernels change;
+#   E. the same with burn's autotune on (the bundle's second build, AUTOTUNE=1);
 #   C. a short cartpole-swingup training on the GPU: env steps/s and updates/s.
 # Usage: bench/gpu.sh [--small]   from the repository root.
 #   --small: tiny sizes, for a software Vulkan adapter (lavapipe), where it proves that the
@@ -68,12 +69,12 @@ if [ "$SMALL" = 1 ]; then
          --set frame_size=40 --set render_size=48 --set agent.encoder.height=40
          --set agent.encoder.width=40 --set eval_every=100000)
   ONE_BATCH=(--batch 8 --encoder-batch 8 --size 40 --repeats 1)
-  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_TRAIN=240
+  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_AUTOTUNE=200 T_TRAIN=240
 else
   SIZES=(--batch 128,64 --encoder-batch 128 --size 84 --repeats 3)
   ONE_BATCH=(--batch 128 --encoder-batch 128 --size 84 --repeats 3)
   TRAIN=(--set total_env_steps=500000 --set eval_every=1000000)
-  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=80 T_TRAIN=100
+  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=70 T_AUTOTUNE=70 T_TRAIN=90
 fi
 BACKEND=wgpu
 [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ] && BACKEND=cuda
@@ -128,6 +129,24 @@ timed one-map-update timeout "$T_ONE_MAP" "$SIMOUN" bench update --backend "$BAC
   --attention one-map "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-one-map.txt"
 say "one-map update bench on $BACKEND exit ${PIPESTATUS[0]}"
 stop_sampler one-map-update
+
+# E. burn's autotune (the bundle's second build, where it has one), our side alone.
+if [ -f "$BUNDLE/simoun-autotune.xz" ]; then
+  if command -v xz >/dev/null; then
+    xz -dc "$BUNDLE/simoun-autotune.xz" > "$BIN/simoun-autotune"
+  else
+    "$PYTHON" -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' \
+      "$BUNDLE/simoun-autotune.xz" "$BIN/simoun-autotune"
+  fi
+  chmod +x "$BIN/simoun-autotune"
+  start_sampler autotune-update
+  timed autotune-update timeout "$T_AUTOTUNE" "$BIN/simoun-autotune" bench update --backend "$BACKEND" \
+    --skip-reference true "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-autotune.txt"
+  say "autotune update bench on $BACKEND exit ${PIPESTATUS[0]}"
+  stop_sampler autotune-update
+else
+  say "no autotune build in the bundle (AUTOTUNE=1 bench/gpu-bundle.sh): E skipped"
+fi
 grep -h "peak host RSS" "$OUT"/bench-update-*.txt >> "$SUMMARY" || true
 
 # C. A short training run, timed from its own progress lines.

@@ -593,7 +593,7 @@ impl Dims {
 
 /// Whether the fused kernels serve these inputs on their device: f32 tensors whose shapes
 /// agree, and rows of positions that fit the device's shared memory (DMControl's 1225
-/// positions take 6 KB). Inputs they do not serve go to the one-map composition, whose
+/// positions take 6.3 KB). Inputs they do not serve go to the one-map composition, whose
 /// burn ops report a shape mismatch.
 pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
     if !Dims::agree(q, keys, v) {
