@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The GPU figures (docs/gpu.md, "The prepared GPU script"): on one GPU machine, in under
-# 8 minutes, with the binary and libraries of bench/gpu-bundle.sh (made beforehand where
-# Rust is), and the machine's own Python with PyTorch for the reference:
+# The GPU figures (docs/gpu.md, "The prepared GPU script"): on one GPU machine, in 8 minutes
+# (10 with a cuda bundle), with the binary and libraries of bench/gpu-bundle.sh (made
+# beforehand where Rust is), and the machine's own Python with PyTorch for the reference:
 #   A. `bench update` on cuda beside the PyTorch reference on the same card (b128 and b64,
 #      84x84, the paper's module at full resolution), each process's peak GPU memory;
 #   B. the same update on wgpu (our side only; the reference is A's; beside the reference
@@ -69,12 +69,14 @@ if [ "$SMALL" = 1 ]; then
          --set frame_size=40 --set render_size=48 --set agent.encoder.height=40
          --set agent.encoder.width=40 --set eval_every=100000)
   ONE_BATCH=(--batch 8 --encoder-batch 8 --size 40 --repeats 1)
-  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_AUTOTUNE=200 T_TRAIN=240
+  # E's tuning on a software adapter outlasts its limit (exit 124); the script goes on.
+  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_AUTOTUNE=60 T_TRAIN=240
 else
   SIZES=(--batch 128,64 --encoder-batch 128 --size 84 --repeats 3)
   ONE_BATCH=(--batch 128 --encoder-batch 128 --size 84 --repeats 3)
   TRAIN=(--set total_env_steps=500000 --set eval_every=1000000)
-  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=70 T_AUTOTUNE=70 T_TRAIN=90
+  # E's warm-ups include autotune's first tuning of every kernel shape, hence its margin.
+  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=70 T_AUTOTUNE=120 T_TRAIN=90
 fi
 BACKEND=wgpu
 [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ] && BACKEND=cuda
