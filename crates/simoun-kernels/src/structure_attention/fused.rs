@@ -1,10 +1,12 @@
 //! The structure attention of Eq. 4-5 as fused CubeCL kernels, for the GPU backends: the
 //! `[B, N, M]` maps are never written to device memory, in the forward or the backward.
 //!
-//! - **Forward** (one cube per query row): the key frames' scores, their inner softmaxes,
-//!   the sum, the outer softmax and `V X^T` stay in registers and shared memory. It writes
-//!   the output and, per row, each inner softmax's maximum and normaliser and the outer
-//!   softmax's normaliser (`2K + 1` numbers): all that backward needs to rebuild the row.
+//! - **Forward** (one cube per tile of up to four query rows, as the device's shared memory
+//!   allows): the key frames' scores, their inner softmaxes, the sum, the outer softmax and
+//!   `V X^T` stay in registers and shared memory, and each key and value read serves every
+//!   row of the tile. It writes the output and, per row, each inner softmax's maximum and
+//!   normaliser and the outer softmax's normaliser (`2K + 1` numbers): all that backward
+//!   needs to rebuild the row.
 //! - **Backward, by rows** (one cube per query row): rebuilds the row's inner maps and `X`
 //!   from the statistics, forms `dX = dOut^T V`, the sum's gradient `dS` and each key
 //!   frame's `dL_j`, and writes `dQ` and the row's two kinds of dot products (`rowsum(X dX)`
@@ -28,6 +30,8 @@ const THREADS: usize = 256;
 const LANES: usize = 32;
 /// Reduction groups per cube (rows of values summed at once).
 const GROUPS: usize = THREADS / LANES;
+/// The forward's tiles of query rows, largest first: the device's shared memory picks.
+const TILE_ROWS: [usize; 3] = [4, 2, 1];
 
 /// The sum of `value` over the cube's units.
 #[cube]
@@ -39,25 +43,6 @@ fn cube_sum(red: &mut Shared<[f32]>, value: f32) -> f32 {
     while stride > 0 {
         if unit < stride {
             red[unit] += red[unit + stride];
-        }
-        sync_cube();
-        stride /= 2;
-    }
-    let total = red[0];
-    sync_cube();
-    total
-}
-
-/// The maximum of `value` over the cube's units.
-#[cube]
-fn cube_max(red: &mut Shared<[f32]>, value: f32) -> f32 {
-    let unit = UNIT_POS_X as usize;
-    red[unit] = value;
-    sync_cube();
-    let mut stride = comptime![THREADS / 2].runtime();
-    while stride > 0 {
-        if unit < stride {
-            red[unit] = red[unit].max(red[unit + stride]);
         }
         sync_cube();
         stride /= 2;
@@ -107,9 +92,94 @@ fn score(
     acc * scale
 }
 
+/// `values[r] <- max over the cube's units of values[r]`, for each of `rows` values at once.
+#[cube]
+fn cube_max_rows(red: &mut Shared<[f32]>, values: &mut Array<f32>, #[comptime] rows: usize) {
+    let unit = UNIT_POS_X as usize;
+    #[unroll]
+    for r in 0..rows {
+        red[r * THREADS + unit] = values[r];
+    }
+    sync_cube();
+    let mut stride = comptime![THREADS / 2].runtime();
+    while stride > 0 {
+        if unit < stride {
+            #[unroll]
+            for r in 0..rows {
+                red[r * THREADS + unit] =
+                    red[r * THREADS + unit].max(red[r * THREADS + unit + stride]);
+            }
+        }
+        sync_cube();
+        stride /= 2;
+    }
+    #[unroll]
+    for r in 0..rows {
+        values[r] = red[r * THREADS];
+    }
+    sync_cube();
+}
+
+/// `values[r] <- sum over the cube's units of values[r]`, for each of `rows` values at once.
+#[cube]
+fn cube_sum_rows(red: &mut Shared<[f32]>, values: &mut Array<f32>, #[comptime] rows: usize) {
+    let unit = UNIT_POS_X as usize;
+    #[unroll]
+    for r in 0..rows {
+        red[r * THREADS + unit] = values[r];
+    }
+    sync_cube();
+    let mut stride = comptime![THREADS / 2].runtime();
+    while stride > 0 {
+        if unit < stride {
+            #[unroll]
+            for r in 0..rows {
+                red[r * THREADS + unit] += red[r * THREADS + unit + stride];
+            }
+        }
+        sync_cube();
+        stride /= 2;
+    }
+    #[unroll]
+    for r in 0..rows {
+        values[r] = red[r * THREADS];
+    }
+    sync_cube();
+}
+
+/// `values[r] <- sum over this unit's group of [`LANES`] units of values[r]`, for each of
+/// `rows` values at once.
+#[cube]
+fn group_sum_rows(red: &mut Shared<[f32]>, values: &mut Array<f32>, #[comptime] rows: usize) {
+    let unit = UNIT_POS_X as usize;
+    let lane = unit % LANES;
+    #[unroll]
+    for r in 0..rows {
+        red[r * THREADS + unit] = values[r];
+    }
+    sync_cube();
+    let mut stride = comptime![LANES / 2].runtime();
+    while stride > 0 {
+        if lane < stride {
+            #[unroll]
+            for r in 0..rows {
+                red[r * THREADS + unit] += red[r * THREADS + unit + stride];
+            }
+        }
+        sync_cube();
+        stride /= 2;
+    }
+    #[unroll]
+    for r in 0..rows {
+        values[r] = red[r * THREADS + unit - lane];
+    }
+    sync_cube();
+}
+
 /// The forward: `out` `[B, C, N]` and the row statistics `stats` `[B, N, 2K + 1]` of
 /// queries `q` `[B, D, N]`, key frames `keys` `[B, K, D, M]` and values `v` `[B, C, M]`.
-/// One cube per query row (`CUBE_POS_X`) of batch item `CUBE_POS_Y`.
+/// One cube per tile of `rows` query rows (`CUBE_POS_X`) of batch item `CUBE_POS_Y`: each
+/// key and value read serves every row of the tile.
 #[allow(clippy::too_many_arguments)]
 #[cube(launch)]
 fn structure_forward_kernel(
@@ -126,115 +196,173 @@ fn structure_forward_kernel(
     #[comptime] c: usize,
     #[comptime] k: usize,
     #[comptime] mean: bool,
+    #[comptime] rows: usize,
 ) {
-    let row = CUBE_POS_X as usize;
+    let row0 = CUBE_POS_X as usize * rows;
     let b = CUBE_POS_Y as usize;
     let unit = UNIT_POS_X as usize;
     let lane = unit % LANES;
     let group = unit / LANES;
     let per_unit = comptime![m.div_ceil(THREADS)];
     let width = comptime![2 * k + 1];
-    let stat = (b * n + row) * width;
 
-    let mut red = Shared::<[f32]>::new_slice(THREADS);
-    let mut qs = Shared::<[f32]>::new_slice(d);
-    let mut xs = Shared::<[f32]>::new_slice(m);
-    let mut e = unit;
-    while e < d {
-        qs[e] = q[(b * d + e) * n + row];
-        e += THREADS;
+    let mut red = Shared::<[f32]>::new_slice(comptime![rows * THREADS]);
+    let mut qs = Shared::<[f32]>::new_slice(comptime![rows * d]);
+    let mut xs = Shared::<[f32]>::new_slice(comptime![rows * m]);
+    // The tile's query columns; rows past N read as zeros and are never written.
+    let mut i = unit;
+    while i < rows * d {
+        let row = row0 + i / d;
+        let mut value = 0.0f32;
+        if row < n {
+            value = q[(b * d + i % d) * n + row];
+        }
+        qs[i] = value;
+        i += THREADS;
     }
     sync_cube();
 
-    // The inner softmaxes over the key positions, summed into `sum_p`.
-    let mut sum_p = Array::<f32>::new(per_unit);
-    let mut scores = Array::<f32>::new(per_unit);
+    // The inner softmaxes over the key positions, summed into `sum_p` (row-major by row).
+    let mut sum_p = Array::<f32>::new(comptime![rows * per_unit]);
+    let mut scores = Array::<f32>::new(comptime![rows * per_unit]);
+    let mut row_max = Array::<f32>::new(rows);
+    let mut row_sum = Array::<f32>::new(rows);
     #[unroll]
-    for i in 0..per_unit {
+    for i in 0..comptime![rows * per_unit] {
         sum_p[i] = 0.0;
     }
     #[unroll]
     for j in 0..k {
         let base = (b * k + j) * d * m;
-        let mut local_max = f32::new(-3.0e38);
+        #[unroll]
+        for r in 0..rows {
+            row_max[r] = f32::new(-3.0e38);
+        }
         #[unroll]
         for i in 0..per_unit {
             let pos = unit + i * THREADS;
-            let mut s = f32::new(-3.0e38);
-            if pos < m {
-                s = score(&qs, keys, base, pos, scale, d, m);
+            #[unroll]
+            for r in 0..rows {
+                scores[r * per_unit + i] = 0.0;
             }
-            scores[i] = s;
-            local_max = local_max.max(s);
+            if pos < m {
+                for e in 0..d {
+                    let key = keys[base + e * m + pos];
+                    #[unroll]
+                    for r in 0..rows {
+                        scores[r * per_unit + i] += qs[r * d + e] * key;
+                    }
+                }
+                #[unroll]
+                for r in 0..rows {
+                    let s = scores[r * per_unit + i] * scale;
+                    scores[r * per_unit + i] = s;
+                    row_max[r] = row_max[r].max(s);
+                }
+            }
         }
-        let row_max = cube_max(&mut red, local_max);
-        let mut local_sum = 0.0f32;
+        cube_max_rows(&mut red, &mut row_max, rows);
+        #[unroll]
+        for r in 0..rows {
+            row_sum[r] = 0.0;
+        }
         #[unroll]
         for i in 0..per_unit {
             let pos = unit + i * THREADS;
-            let mut p = 0.0f32;
-            if pos < m {
-                p = (scores[i] - row_max).exp();
+            #[unroll]
+            for r in 0..rows {
+                let mut p = 0.0f32;
+                if pos < m {
+                    p = (scores[r * per_unit + i] - row_max[r]).exp();
+                }
+                scores[r * per_unit + i] = p;
+                row_sum[r] += p;
             }
-            scores[i] = p;
-            local_sum += p;
         }
-        let row_sum = cube_sum(&mut red, local_sum);
+        cube_sum_rows(&mut red, &mut row_sum, rows);
         #[unroll]
-        for i in 0..per_unit {
-            sum_p[i] += scores[i] / row_sum;
-        }
-        if unit == 0 {
-            stats[stat + 2 * j] = row_max;
-            stats[stat + 2 * j + 1] = row_sum;
+        for r in 0..rows {
+            #[unroll]
+            for i in 0..per_unit {
+                sum_p[r * per_unit + i] += scores[r * per_unit + i] / row_sum[r];
+            }
+            if unit == 0 && row0 + r < n {
+                let stat = (b * n + row0 + r) * width;
+                stats[stat + 2 * j] = row_max[r];
+                stats[stat + 2 * j + 1] = row_sum[r];
+            }
         }
     }
 
-    // The outer softmax (or the mean) into the shared row `xs`.
-    let mut outer_sum = 1.0f32;
-    let mut norm = inv_k;
+    // The outer softmax (or the mean) into the shared rows `xs`.
+    let mut norm = Array::<f32>::new(rows);
+    #[unroll]
+    for r in 0..rows {
+        norm[r] = 1.0;
+    }
     if comptime![!mean] {
-        let mut local = 0.0f32;
+        #[unroll]
+        for r in 0..rows {
+            let mut local = 0.0f32;
+            #[unroll]
+            for i in 0..per_unit {
+                let pos = unit + i * THREADS;
+                let mut x = 0.0f32;
+                if pos < m {
+                    x = sum_p[r * per_unit + i].exp();
+                }
+                sum_p[r * per_unit + i] = x;
+                local += x;
+            }
+            norm[r] = local;
+        }
+        cube_sum_rows(&mut red, &mut norm, rows);
+    }
+    #[unroll]
+    for r in 0..rows {
+        if unit == 0 && row0 + r < n {
+            stats[(b * n + row0 + r) * width + 2 * k] = norm[r];
+        }
+        let mut scale_r = inv_k;
+        if comptime![!mean] {
+            scale_r = 1.0f32 / norm[r];
+        }
         #[unroll]
         for i in 0..per_unit {
             let pos = unit + i * THREADS;
-            let mut x = 0.0f32;
             if pos < m {
-                x = sum_p[i].exp();
+                xs[r * m + pos] = sum_p[r * per_unit + i] * scale_r;
             }
-            sum_p[i] = x;
-            local += x;
         }
-        outer_sum = cube_sum(&mut red, local);
-        norm = 1.0f32 / outer_sum;
-    }
-    #[unroll]
-    for i in 0..per_unit {
-        let pos = unit + i * THREADS;
-        if pos < m {
-            xs[pos] = sum_p[i] * norm;
-        }
-    }
-    if unit == 0 {
-        stats[stat + 2 * k] = outer_sum;
     }
     sync_cube();
 
-    // out[:, row] = V X[row, :]^T, one group of lanes per channel.
+    // out[:, rows] = V X[rows, :]^T, one group of lanes per channel, every row at once.
+    let mut acc = Array::<f32>::new(rows);
     let mut block = 0usize;
     while block < c {
         let ch = block + group;
-        let mut acc = 0.0f32;
+        #[unroll]
+        for r in 0..rows {
+            acc[r] = 0.0;
+        }
         if ch < c {
             let mut pos = lane;
             while pos < m {
-                acc += v[(b * c + ch) * m + pos] * xs[pos];
+                let value = v[(b * c + ch) * m + pos];
+                #[unroll]
+                for r in 0..rows {
+                    acc[r] += value * xs[r * m + pos];
+                }
                 pos += LANES;
             }
         }
-        let total = group_sum(&mut red, acc);
-        if lane == 0 && ch < c {
-            out[(b * c + ch) * n + row] = total;
+        group_sum_rows(&mut red, &mut acc, rows);
+        #[unroll]
+        for r in 0..rows {
+            if lane == 0 && ch < c && row0 + r < n {
+                out[(b * c + ch) * n + row0 + r] = acc[r];
+            }
         }
         block += GROUPS;
     }
@@ -582,18 +710,31 @@ impl Dims {
         kb == b && vb == b && kd == d && vm == m && k > 0
     }
 
-    /// The largest shared memory (bytes) one of the kernels asks for.
-    fn shared_bytes(&self) -> usize {
-        let forward = THREADS + self.d + self.m;
+    /// The shared memory (bytes) of the forward with tiles of `rows` query rows.
+    fn forward_bytes(&self, rows: usize) -> usize {
+        4 * rows * (THREADS + self.d + self.m)
+    }
+
+    /// The largest shared memory (bytes) the backward's kernels ask for.
+    fn backward_bytes(&self) -> usize {
         let rows = THREADS + self.d + self.c + self.m;
         let columns = THREADS + self.k * self.d + self.c + self.n;
-        4 * forward.max(rows).max(columns)
+        4 * rows.max(columns)
+    }
+
+    /// The forward's tile of query rows: the most of [`TILE_ROWS`] whose shared memory fits
+    /// `limit` bytes.
+    fn tile_rows(&self, limit: usize) -> usize {
+        TILE_ROWS
+            .into_iter()
+            .find(|&rows| self.forward_bytes(rows) <= limit)
+            .unwrap_or(1)
     }
 }
 
 /// Whether the fused kernels serve these inputs on their device: f32 tensors whose shapes
 /// agree, and rows of positions that fit the device's shared memory (DMControl's 1225
-/// positions take 6.3 KB). Inputs they do not serve go to the one-map composition, whose
+/// positions take 6.3 KB per row; the forward's tile of four rows 24 KB). Inputs they do not serve go to the one-map composition, whose
 /// burn ops report a shape mismatch.
 pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
     if !Dims::agree(q, keys, v) {
@@ -602,7 +743,8 @@ pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
     let dims = Dims::of(q, keys, v);
     let limit = q.client.properties().hardware.max_shared_memory_size;
     [q, keys, v].iter().all(|t| t.dtype == DType::F32)
-        && dims.shared_bytes() <= limit
+        && dims.forward_bytes(1) <= limit
+        && dims.backward_bytes() <= limit
         && dims.n <= u16::MAX as usize
         && dims.m <= u16::MAX as usize
         && dims.b <= u16::MAX as usize
@@ -631,9 +773,10 @@ pub fn fused_forward(
     let out = empty_like(&q, Shape::new([s.b, s.c, s.n]));
     let stats = empty_like(&q, Shape::new([s.b, s.n, 2 * s.k + 1]));
     let client = q.client.clone();
+    let rows = s.tile_rows(client.properties().hardware.max_shared_memory_size);
     structure_forward_kernel::launch(
         &client,
-        CubeCount::Static(s.n as u32, s.b as u32, 1),
+        CubeCount::Static(s.n.div_ceil(rows) as u32, s.b as u32, 1),
         CubeDim::new_1d(THREADS as u32),
         q.into_tensor_arg(),
         keys.into_tensor_arg(),
@@ -648,6 +791,7 @@ pub fn fused_forward(
         s.c,
         s.k,
         mean,
+        rows,
     );
     (out, stats)
 }
