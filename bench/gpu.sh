@@ -29,13 +29,17 @@ say() { echo "gpu.sh: $*" | tee -a "$SUMMARY"; }
 
 [ -f "$BUNDLE/simoun.xz" ] || { echo "gpu.sh: $BUNDLE/simoun.xz not found: run bench/gpu-bundle.sh first" >&2; exit 2; }
 BIN=$(mktemp -d)
-if command -v xz >/dev/null; then
-  xz -dc "$BUNDLE/simoun.xz" > "$BIN/simoun"
-else
-  "$PYTHON" -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' \
-    "$BUNDLE/simoun.xz" "$BIN/simoun"
-fi
-chmod +x "$BIN/simoun"
+# unpack NAME: the bundle's NAME.xz as an executable $BIN/NAME (xz, or Python's lzma).
+unpack() {
+  if command -v xz >/dev/null; then
+    xz -dc "$BUNDLE/$1.xz" > "$BIN/$1"
+  else
+    "$PYTHON" -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' \
+      "$BUNDLE/$1.xz" "$BIN/$1"
+  fi
+  chmod +x "$BIN/$1"
+}
+unpack simoun
 # The device tool's recipe for the GL and Vulkan loaders, where they were carried as .debs.
 if [ -d .gl ] && [ "$(id -u)" = 0 ]; then
   for f in .gl/*.deb; do dpkg -x "$f" /; done
@@ -134,13 +138,7 @@ stop_sampler one-map-update
 
 # E. burn's autotune (the bundle's second build, where it has one), our side alone.
 if [ -f "$BUNDLE/simoun-autotune.xz" ]; then
-  if command -v xz >/dev/null; then
-    xz -dc "$BUNDLE/simoun-autotune.xz" > "$BIN/simoun-autotune"
-  else
-    "$PYTHON" -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' \
-      "$BUNDLE/simoun-autotune.xz" "$BIN/simoun-autotune"
-  fi
-  chmod +x "$BIN/simoun-autotune"
+  unpack simoun-autotune
   start_sampler autotune-update
   timed autotune-update timeout "$T_AUTOTUNE" "$BIN/simoun-autotune" bench update --backend "$BACKEND" \
     --skip-reference true "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-autotune.txt"

@@ -39,7 +39,9 @@ pub trait DeviceStructureOps: Backend {
         scale: f32,
         mean: bool,
         fused: bool,
-    ) -> FloatTensor<Self>;
+    ) -> FloatTensor<Self> {
+        Self::device_structure_forward(q, keys, v, scale, mean, fused).0
+    }
 
     /// The output and what the backward rebuilds the maps from: the map `X` `[B, N, M]`
     /// (the one-map path), or each row's softmax statistics `[B, N, 2K + 1]` (fused).
@@ -72,17 +74,6 @@ pub trait DeviceStructureOps: Backend {
 macro_rules! device_structure_for {
     ($backend:ty) => {
         impl DeviceStructureOps for $backend {
-            fn device_structure_attention(
-                q: FloatTensor<Self>,
-                keys: FloatTensor<Self>,
-                v: FloatTensor<Self>,
-                scale: f32,
-                mean: bool,
-                _fused: bool,
-            ) -> FloatTensor<Self> {
-                forward::<Self>(q, keys, v, scale, mean).0
-            }
-
             fn device_structure_forward(
                 q: FloatTensor<Self>,
                 keys: FloatTensor<Self>,
@@ -118,17 +109,6 @@ device_structure_for!(burn::backend::NdArray);
 /// The fused kernels where they serve the inputs, the one-map composition otherwise.
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
 impl DeviceStructureOps for burn::backend::Cube {
-    fn device_structure_attention(
-        q: FloatTensor<Self>,
-        keys: FloatTensor<Self>,
-        v: FloatTensor<Self>,
-        scale: f32,
-        mean: bool,
-        fused: bool,
-    ) -> FloatTensor<Self> {
-        Self::device_structure_forward(q, keys, v, scale, mean, fused).0
-    }
-
     fn device_structure_forward(
         q: FloatTensor<Self>,
         keys: FloatTensor<Self>,

@@ -33,44 +33,23 @@ const GROUPS: usize = THREADS / LANES;
 /// The forward's tiles of query rows, largest first: the device's shared memory picks.
 const TILE_ROWS: [usize; 3] = [4, 2, 1];
 
-/// The sum of `value` over the cube's units.
+/// The sum of `value` over the cube's units ([`cube_sum_rows`] of one value).
 #[cube]
 fn cube_sum(red: &mut Shared<[f32]>, value: f32) -> f32 {
-    let unit = UNIT_POS_X as usize;
-    red[unit] = value;
-    sync_cube();
-    let mut stride = comptime![THREADS / 2].runtime();
-    while stride > 0 {
-        if unit < stride {
-            red[unit] += red[unit + stride];
-        }
-        sync_cube();
-        stride /= 2;
-    }
-    let total = red[0];
-    sync_cube();
-    total
+    let mut values = Array::<f32>::new(1usize);
+    values[0] = value;
+    cube_sum_rows(red, &mut values, 1usize);
+    values[0]
 }
 
 /// The sum of `value` over each group of [`LANES`] consecutive units, in every unit of
-/// the group.
+/// the group ([`group_sum_rows`] of one value).
 #[cube]
 fn group_sum(red: &mut Shared<[f32]>, value: f32) -> f32 {
-    let unit = UNIT_POS_X as usize;
-    let lane = unit % LANES;
-    red[unit] = value;
-    sync_cube();
-    let mut stride = comptime![LANES / 2].runtime();
-    while stride > 0 {
-        if lane < stride {
-            red[unit] += red[unit + stride];
-        }
-        sync_cube();
-        stride /= 2;
-    }
-    let total = red[unit - lane];
-    sync_cube();
-    total
+    let mut values = Array::<f32>::new(1usize);
+    values[0] = value;
+    group_sum_rows(red, &mut values, 1usize);
+    values[0]
 }
 
 /// `scale q . K_j[:, pos]` of the query column in shared memory and key frame `j` (at
