@@ -5,7 +5,8 @@
 # the binary loads (MuJoCo, the Python it was linked against) and the dm_control XMLs of
 # the task the script trains on.
 # Usage: bench/gpu-bundle.sh            (FEATURES=wgpu by default; OUT=.gpu-bundle;
-#                                        AUTOTUNE=1 adds a build with burn's autotune)
+#                                        AUTOTUNE=1 adds a build with burn's autotune,
+#                                        FUSION=1 one with burn's fusion)
 # FEATURES=wgpu,cuda adds burn's CUDA runtime, whose build downloads tracel's LLVM bundle
 # from GitHub (cubecl-llvm's build script): it needs the internet, or that archive in
 # ~/.cache/tracel, so it does not build where only the package registries are reachable.
@@ -28,19 +29,24 @@ ldd "$OUT/simoun" | awk '/=> \// {print $3}' | while read -r lib; do
   esac
 done
 xz -T0 -6 "$OUT/simoun"
-# AUTOTUNE=1: also the same build with burn's autotune, for gpu.sh's step E (a second full
-# build of burn's GPU crates: about 20 minutes on 2 cores).
-if [ "${AUTOTUNE:-0}" = 1 ]; then
-  cargo build --release -p simoun-train --features "$FEATURES,autotune" --bin simoun
-  strip --strip-all -o "$OUT/simoun-autotune" target/release/simoun
-  xz -T0 -6 "$OUT/simoun-autotune"
-  # The default build back in target/release (a relink from cached artifacts).
+# variant NAME FEATURE: also the same build with burn's FEATURE, as NAME (a second full
+# build of burn's GPU crates: about 20 minutes on 2 cores), for one of gpu.sh's steps.
+variant() {
+  cargo build --release -p simoun-train --features "$FEATURES,$2" --bin simoun
+  strip --strip-all -o "$OUT/$1" target/release/simoun
+  xz -T0 -6 "$OUT/$1"
+}
+# AUTOTUNE=1: gpu.sh's step E; FUSION=1: its step F.
+[ "${AUTOTUNE:-0}" = 1 ] && variant simoun-autotune autotune
+[ "${FUSION:-0}" = 1 ] && variant simoun-fusion fusion
+# The default build back in target/release (a relink from cached artifacts).
+if [ "${AUTOTUNE:-0}" = 1 ] || [ "${FUSION:-0}" = 1 ]; then
   cargo build --release -p simoun-train --features "$FEATURES" --bin simoun
 fi
 # The venv's dm_control, as `cargo xtask setup` installed it (found without importing it).
 suite=$(.venv/bin/python -c 'import importlib.util as u; print(u.find_spec("dm_control").submodule_search_locations[0])')/suite
 cp "$suite/cartpole.xml" "$OUT/suite/"
 cp -r "$suite/common" "$OUT/suite/"
-echo "features=$FEATURES autotune-variant=${AUTOTUNE:-0} commit=$(git rev-parse --short=12 HEAD)" > "$OUT/BUILD"
+echo "features=$FEATURES autotune-variant=${AUTOTUNE:-0} fusion-variant=${FUSION:-0} commit=$(git rev-parse --short=12 HEAD)" > "$OUT/BUILD"
 du -sh "$OUT"
 ls -la "$OUT" "$OUT/lib"

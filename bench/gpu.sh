@@ -8,7 +8,8 @@
 #      on the card when the bundle has no cuda backend, and then A is skipped);
 #   D. the update with the structure attention's one-map path instead of the fused kernels
 #      (cuda, or wgpu without a card), at the first batch: what the fused kernels change;
-#   E. the same with burn's autotune on (the bundle's second build, AUTOTUNE=1);
+#   E. the same with burn's autotune on (the bundle's autotune build, AUTOTUNE=1);
+#   F. the same with burn's fusion on (the bundle's fusion build, FUSION=1);
 #   C. a short cartpole-swingup training on the GPU: env steps/s and updates/s.
 # Usage: bench/gpu.sh [--small]   from the repository root.
 #   --small: tiny sizes, for a software Vulkan adapter (lavapipe), where it proves that the
@@ -74,13 +75,13 @@ if [ "$SMALL" = 1 ]; then
          --set agent.encoder.width=40 --set eval_every=100000)
   ONE_BATCH=(--batch 8 --encoder-batch 8 --size 40 --repeats 1)
   # E's tuning on a software adapter outlasts its limit (exit 124); the script goes on.
-  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_AUTOTUNE=60 T_TRAIN=240
+  T_UPDATE=300 T_WGPU=300 T_ONE_MAP=200 T_AUTOTUNE=60 T_FUSION=200 T_TRAIN=240
 else
   SIZES=(--batch 128,64 --encoder-batch 128 --size 84 --repeats 3)
   ONE_BATCH=(--batch 128 --encoder-batch 128 --size 84 --repeats 3)
   TRAIN=(--set total_env_steps=500000 --set eval_every=1000000)
   # E's warm-ups include autotune's first tuning of every kernel shape, hence its margin.
-  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=70 T_AUTOTUNE=120 T_TRAIN=90
+  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=60 T_AUTOTUNE=100 T_FUSION=70 T_TRAIN=90
 fi
 BACKEND=wgpu
 [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ] && BACKEND=cuda
@@ -136,17 +137,23 @@ timed one-map-update timeout "$T_ONE_MAP" "$SIMOUN" bench update --backend "$BAC
 say "one-map update bench on $BACKEND exit ${PIPESTATUS[0]}"
 stop_sampler one-map-update
 
-# E. burn's autotune (the bundle's second build, where it has one), our side alone.
-if [ -f "$BUNDLE/simoun-autotune.xz" ]; then
-  unpack simoun-autotune
-  start_sampler autotune-update
-  timed autotune-update timeout "$T_AUTOTUNE" "$BIN/simoun-autotune" bench update --backend "$BACKEND" \
-    --skip-reference true "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-autotune.txt"
-  say "autotune update bench on $BACKEND exit ${PIPESTATUS[0]}"
-  stop_sampler autotune-update
-else
-  say "no autotune build in the bundle (AUTOTUNE=1 bench/gpu-bundle.sh): E skipped"
-fi
+# E, F. burn's autotune, burn's fusion (the bundle's variant builds, where it has them),
+# our side alone. variant_step LETTER NAME LIMIT BUNDLE_FLAG
+variant_step() {
+  local step=$1 name=$2 limit=$3 flag=$4
+  if [ -f "$BUNDLE/simoun-$name.xz" ]; then
+    unpack "simoun-$name"
+    start_sampler "$name-update"
+    timed "$name-update" timeout "$limit" "$BIN/simoun-$name" bench update --backend "$BACKEND" \
+      --skip-reference true "${ONE_BATCH[@]}" 2>&1 | tee "$OUT/bench-update-$name.txt"
+    say "$name update bench on $BACKEND exit ${PIPESTATUS[0]}"
+    stop_sampler "$name-update"
+  else
+    say "no $name build in the bundle ($flag=1 bench/gpu-bundle.sh): $step skipped"
+  fi
+}
+variant_step E autotune "$T_AUTOTUNE" AUTOTUNE
+variant_step F fusion "$T_FUSION" FUSION
 grep -h "peak host RSS" "$OUT"/bench-update-*.txt >> "$SUMMARY" || true
 
 # C. A short training run, timed from its own progress lines.

@@ -27,11 +27,13 @@ use burn::backend::{
     Flex: cfg(feature = "flex"),
     NdArray: cfg(feature = "ndarray"),
     Cube: cfg(any(feature = "wgpu", feature = "cuda")),
+    Fusion: cfg(all(feature = "fusion", any(feature = "wgpu", feature = "cuda"))),
     Autodiff,
 )]
 pub trait DeviceStructureOps: Backend {
     /// Queries `q` `[B, D, N]`, key frames `keys` `[B, K, D, M]`, values `v` `[B, C, M]`
     /// to `[B, C, N]`.
+    #[fusion(default)]
     fn device_structure_attention(
         q: FloatTensor<Self>,
         keys: FloatTensor<Self>,
@@ -45,6 +47,7 @@ pub trait DeviceStructureOps: Backend {
 
     /// The output and what the backward rebuilds the maps from: the map `X` `[B, N, M]`
     /// (the one-map path), or each row's softmax statistics `[B, N, 2K + 1]` (fused).
+    #[fusion(meta = fusion_meta::forward)]
     fn device_structure_forward(
         q: FloatTensor<Self>,
         keys: FloatTensor<Self>,
@@ -58,6 +61,7 @@ pub trait DeviceStructureOps: Backend {
     /// ([`DeviceStructureOps::device_structure_forward`] with the same `fused`) and the
     /// output's gradient `d_out` `[B, C, N]`.
     #[allow(clippy::too_many_arguments)]
+    #[fusion(meta = fusion_meta::backward)]
     fn device_structure_backward(
         q: FloatTensor<Self>,
         keys: FloatTensor<Self>,
@@ -106,9 +110,11 @@ device_structure_for!(burn::backend::Flex);
 #[cfg(feature = "ndarray")]
 device_structure_for!(burn::backend::NdArray);
 
-/// The fused kernels where they serve the inputs, the one-map composition otherwise.
+/// The fused kernels where they serve the inputs, the one-map composition otherwise. On
+/// the unfused CubeCL backend: with burn's `fusion`, `Fusion<CubeBackend>` queues this as
+/// one opaque operation ([`fusion_meta`]).
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
-impl DeviceStructureOps for burn::backend::Cube {
+impl DeviceStructureOps for burn_cubecl::CubeBackend {
     fn device_structure_forward(
         q: FloatTensor<Self>,
         keys: FloatTensor<Self>,
@@ -155,6 +161,54 @@ fn key_frame<B: Backend>(keys: &FloatTensor<B>, j: usize) -> FloatTensor<B> {
         ],
     );
     B::float_reshape(frame, Shape::new([b, d, m]))
+}
+
+/// What burn's `Fusion` needs to queue [`DeviceStructureOps`] before it runs: the shapes
+/// and element types of its outputs, from those of its inputs. The forward's saved tensor
+/// is the row statistics where the fused kernels serve the shapes (a choice the shapes
+/// alone decide, [`super::fused::fused_serves_shapes`]) and the map `X` otherwise.
+#[cfg(all(feature = "fusion", any(feature = "wgpu", feature = "cuda")))]
+mod fusion_meta {
+    use burn::backend::Shape;
+    use burn::backend::fusion::custom::TensorSpec;
+
+    /// The output `[B, C, N]` and the saved tensor: `[B, N, 2K + 1]` fused, `[B, N, M]`
+    /// one-map.
+    pub(super) fn forward(
+        q: &TensorSpec,
+        keys: &TensorSpec,
+        v: &TensorSpec,
+        _scale: &f32,
+        _mean: &bool,
+        fused: &bool,
+    ) -> (TensorSpec, TensorSpec) {
+        let dtypes = [q.dtype, keys.dtype, v.dtype];
+        let fused = *fused
+            && super::super::fused::fused_serves_shapes(&q.shape, &keys.shape, &v.shape, dtypes);
+        let [b, _, n] = q.shape.dims::<3>();
+        let [_, k, _, m] = keys.shape.dims::<4>();
+        let c = v.shape.dims::<3>()[1];
+        let saved = if fused { 2 * k + 1 } else { m };
+        (
+            TensorSpec::new(Shape::new([b, c, n]), q.dtype),
+            TensorSpec::new(Shape::new([b, n, saved]), q.dtype),
+        )
+    }
+
+    /// The gradients, each shaped as its input.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn backward(
+        q: &TensorSpec,
+        keys: &TensorSpec,
+        v: &TensorSpec,
+        _saved: &TensorSpec,
+        _d_out: &TensorSpec,
+        _scale: &f32,
+        _mean: &bool,
+        _fused: &bool,
+    ) -> (TensorSpec, TensorSpec, TensorSpec) {
+        (q.clone(), keys.clone(), v.clone())
+    }
 }
 
 /// The softmax of `x` over its last axis (of three).

@@ -670,17 +670,21 @@ struct Dims {
 
 impl Dims {
     /// The shapes of queries `[B, D, N]`, key frames `[B, K, D, M]` and values `[B, C, M]`.
-    fn of(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> Self {
-        let [b, d, n] = q.shape().dims::<3>();
-        let [_, k, _, m] = keys.shape().dims::<4>();
-        let c = v.shape().dims::<3>()[1];
+    fn of(q: &Shape, keys: &Shape, v: &Shape) -> Self {
+        let [b, d, n] = q.dims::<3>();
+        let [_, k, _, m] = keys.dims::<4>();
+        let c = v.dims::<3>()[1];
         Self { b, n, m, d, c, k }
+    }
+
+    /// The shapes of three tensors ([`Dims::of`]).
+    fn of_tensors(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> Self {
+        Self::of(&q.shape(), &keys.shape(), &v.shape())
     }
 
     /// Whether the three shapes agree (the kernels index by them unchecked), with at least
     /// one key frame.
-    fn agree(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
-        let (q, keys, v) = (q.shape(), keys.shape(), v.shape());
+    fn agree(q: &Shape, keys: &Shape, v: &Shape) -> bool {
         if q.num_dims() != 3 || keys.num_dims() != 4 || v.num_dims() != 3 {
             return false;
         }
@@ -711,22 +715,40 @@ impl Dims {
     }
 }
 
-/// Whether the fused kernels serve these inputs on their device: f32 tensors whose shapes
-/// agree, and rows of positions that fit the device's shared memory (DMControl's 1225
-/// positions take 6.3 KB per row; the forward's tile of four rows 24 KB). Inputs they do not serve go to the one-map composition, whose
-/// burn ops report a shape mismatch.
-pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
+/// The shared memory (bytes) that every device the kernels target offers a cube: the least
+/// that Vulkan and WebGPU guarantee (CUDA cards offer 48 KB). [`fused_serves_shapes`]
+/// measures against it rather than the device's own limit, so that the choice between the
+/// fused kernels and the one-map path, and with it the shape of what a tracked evaluation
+/// saves, follows from the shapes alone: burn's `Fusion` has to know that shape before
+/// the kernels run. The forward's tile of rows still grows to the device's own limit.
+pub const GUARANTEED_SHARED_BYTES: usize = 16 * 1024;
+
+/// Whether the fused kernels serve inputs of these shapes and element types: f32 tensors
+/// whose shapes agree, and rows of positions within [`GUARANTEED_SHARED_BYTES`]
+/// (DMControl's 1225 positions take 6.3 KB per row). Inputs they do not serve go to the
+/// one-map composition, whose burn ops report a shape mismatch.
+pub fn fused_serves_shapes(q: &Shape, keys: &Shape, v: &Shape, dtypes: [DType; 3]) -> bool {
     if !Dims::agree(q, keys, v) {
         return false;
     }
     let dims = Dims::of(q, keys, v);
-    let limit = q.client.properties().hardware.max_shared_memory_size;
-    [q, keys, v].iter().all(|t| t.dtype == DType::F32)
+    let limit = GUARANTEED_SHARED_BYTES;
+    dtypes.iter().all(|&dtype| dtype == DType::F32)
         && dims.forward_bytes(1) <= limit
         && dims.backward_bytes() <= limit
         && dims.n <= u16::MAX as usize
         && dims.m <= u16::MAX as usize
         && dims.b <= u16::MAX as usize
+}
+
+/// [`fused_serves_shapes`] of the three tensors.
+pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
+    fused_serves_shapes(
+        &q.shape(),
+        &keys.shape(),
+        &v.shape(),
+        [q.dtype, keys.dtype, v.dtype],
+    )
 }
 
 /// A contiguous f32 tensor of `shape` on `like`'s device, to be written by a kernel.
@@ -748,7 +770,7 @@ pub fn fused_forward(
         into_contiguous(keys),
         into_contiguous(v),
     );
-    let s = Dims::of(&q, &keys, &v);
+    let s = Dims::of_tensors(&q, &keys, &v);
     let out = empty_like(&q, Shape::new([s.b, s.c, s.n]));
     let stats = empty_like(&q, Shape::new([s.b, s.n, 2 * s.k + 1]));
     let client = q.client.clone();
@@ -792,7 +814,7 @@ pub fn fused_backward(
         into_contiguous(v),
     );
     let (stats, d_out) = (into_contiguous(stats), into_contiguous(d_out));
-    let s = Dims::of(&q, &keys, &v);
+    let s = Dims::of_tensors(&q, &keys, &v);
     let dq = empty_like(&q, Shape::new([s.b, s.d, s.n]));
     let dots = empty_like(&q, Shape::new([s.b, s.n, s.k + 1]));
     let dkeys = empty_like(&q, Shape::new([s.b, s.k, s.d, s.m]));
