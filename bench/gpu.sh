@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The GPU figures (docs/gpu.md, "The prepared GPU script"): on one GPU machine, in 8 minutes
-# (10 with a cuda bundle), with the binary and libraries of bench/gpu-bundle.sh (made
+# The GPU figures (docs/gpu.md, "The prepared GPU script"): on one GPU machine, within step
+# limits that add up to 8 min 10 s (10 min 10 s with a cuda bundle), with the binary and libraries of bench/gpu-bundle.sh (made
 # beforehand where Rust is), and the machine's own Python with PyTorch for the reference:
 #   A. `bench update` on cuda beside the PyTorch reference on the same card (b128 and b64,
 #      84x84, the paper's module at full resolution), each process's peak GPU memory;
@@ -81,7 +81,7 @@ else
   ONE_BATCH=(--batch 128 --encoder-batch 128 --size 84 --repeats 3)
   TRAIN=(--set total_env_steps=500000 --set eval_every=1000000)
   # E's warm-ups include autotune's first tuning of every kernel shape, hence its margin.
-  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=60 T_AUTOTUNE=100 T_FUSION=70 T_TRAIN=90
+  T_UPDATE=200 T_WGPU=120 T_ONE_MAP=60 T_AUTOTUNE=90 T_FUSION=60 T_TRAIN=80
 fi
 BACKEND=wgpu
 [ "$CUDA" = 1 ] && [ "$CUDA_BUILD" = 1 ] && BACKEND=cuda

@@ -197,11 +197,31 @@ fn the_device_attention_matches_the_composition_on_wgpu() {}
 #[cfg(feature = "wgpu")]
 #[test]
 fn the_device_attention_matches_the_composition_on_wgpu() {
+    use burn::tensor::{DType, Shape};
     use burn::tensor::{Device, DeviceKind, Distribution, Tensor};
+    use simoun_kernels::structure_attention::fused::fused_serves_shapes;
     use simoun_kernels::structure_attention::{
         OuterNorm, SoftmaxAxis, structure_attention, structure_attention_composed,
         structure_attention_one_map,
     };
+    // Which path serves follows from the shapes alone (burn's fusion queues the op before
+    // it runs): one row beyond 16 KB of shared memory, or another element type, is the
+    // one-map path's.
+    let serves = |b, nk, d, n, m, c, dtype| {
+        let shape = |dims: &[usize]| Shape::from(dims.to_vec());
+        fused_serves_shapes(
+            &shape(&[b, d, n]),
+            &shape(&[b, nk, d, m]),
+            &shape(&[b, c, m]),
+            [dtype; 3],
+        )
+    };
+    assert!(!serves(2, 2, 32, 1225, 4000, 32, DType::F32), "a 16 KB row");
+    assert!(
+        !serves(2, 2, 32, 4000, 1225, 32, DType::F32),
+        "a 16 KB column"
+    );
+    assert!(!serves(2, 2, 32, 1225, 1225, 32, DType::F16), "f16");
     let device = Device::wgpu(DeviceKind::DefaultDevice).autodiff();
     device.seed(7);
     for (b, nk, d, n, m, c, outer) in [
@@ -211,6 +231,8 @@ fn the_device_attention_matches_the_composition_on_wgpu() {
         (2, 2, 32, 1225, 1225, 32, OuterNorm::Mean),
         (3, 1, 5, 37, 301, 9, OuterNorm::Mean),
     ] {
+        // So that "fused" below is the kernels, not their fallback.
+        assert!(serves(b, nk, d, n, m, c, DType::F32), "{n}x{m}");
         let normal = Distribution::Normal(0.0, 1.0);
         let q = Tensor::<3>::random([b, d, n], normal, &device);
         let keys = Tensor::<4>::random([b, nk, d, m], normal, &device);
