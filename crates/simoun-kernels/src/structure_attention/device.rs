@@ -112,7 +112,7 @@ device_structure_for!(burn::backend::NdArray);
 
 /// The fused kernels where they serve the inputs, the one-map composition otherwise. On
 /// the unfused CubeCL backend: with burn's `fusion`, `Fusion<CubeBackend>` queues this as
-/// one opaque operation ([`fusion_meta`]).
+/// one opaque operation (`fusion_meta`).
 #[cfg(any(feature = "wgpu", feature = "cuda"))]
 impl DeviceStructureOps for burn_cubecl::CubeBackend {
     fn device_structure_forward(
