@@ -182,16 +182,19 @@ mod fusion_meta {
         _mean: &bool,
         fused: &bool,
     ) -> (TensorSpec, TensorSpec) {
+        use super::super::fused::{fused_serves_shapes, stats_shape};
         let dtypes = [q.dtype, keys.dtype, v.dtype];
-        let fused = *fused
-            && super::super::fused::fused_serves_shapes(&q.shape, &keys.shape, &v.shape, dtypes);
         let [b, _, n] = q.shape.dims::<3>();
-        let [_, k, _, m] = keys.shape.dims::<4>();
+        let [_, _, _, m] = keys.shape.dims::<4>();
         let c = v.shape.dims::<3>()[1];
-        let saved = if fused { 2 * k + 1 } else { m };
+        let saved = if *fused && fused_serves_shapes(&q.shape, &keys.shape, &v.shape, dtypes) {
+            stats_shape(&q.shape, &keys.shape, &v.shape)
+        } else {
+            Shape::new([b, n, m])
+        };
         (
             TensorSpec::new(Shape::new([b, c, n]), q.dtype),
-            TensorSpec::new(Shape::new([b, n, saved]), q.dtype),
+            TensorSpec::new(saved, q.dtype),
         )
     }
 

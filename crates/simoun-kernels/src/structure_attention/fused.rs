@@ -693,6 +693,12 @@ impl Dims {
         kb == b && vb == b && kd == d && vm == m && k > 0
     }
 
+    /// The row statistics' shape `[B, N, 2K + 1]`: each inner softmax's maximum and
+    /// normaliser, and the outer softmax's normaliser.
+    fn stats_shape(&self) -> Shape {
+        Shape::new([self.b, self.n, 2 * self.k + 1])
+    }
+
     /// The shared memory (bytes) of the forward with tiles of `rows` query rows.
     fn forward_bytes(&self, rows: usize) -> usize {
         4 * rows * (THREADS + self.d + self.m)
@@ -741,6 +747,11 @@ pub fn fused_serves_shapes(q: &Shape, keys: &Shape, v: &Shape, dtypes: [DType; 3
         && dims.b <= u16::MAX as usize
 }
 
+/// The shape of the row statistics [`fused_forward`] saves for inputs of these shapes.
+pub fn stats_shape(q: &Shape, keys: &Shape, v: &Shape) -> Shape {
+    Dims::of(q, keys, v).stats_shape()
+}
+
 /// [`fused_serves_shapes`] of the three tensors.
 pub fn fused_serves(q: &CubeTensor, keys: &CubeTensor, v: &CubeTensor) -> bool {
     fused_serves_shapes(
@@ -772,7 +783,7 @@ pub fn fused_forward(
     );
     let s = Dims::of_tensors(&q, &keys, &v);
     let out = empty_like(&q, Shape::new([s.b, s.c, s.n]));
-    let stats = empty_like(&q, Shape::new([s.b, s.n, 2 * s.k + 1]));
+    let stats = empty_like(&q, s.stats_shape());
     let client = q.client.clone();
     let rows = s.tile_rows(client.properties().hardware.max_shared_memory_size);
     structure_forward_kernel::launch(
