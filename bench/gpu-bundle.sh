@@ -29,8 +29,9 @@ ldd "$OUT/simoun" | awk '/=> \// {print $3}' | while read -r lib; do
   esac
 done
 xz -T0 -6 "$OUT/simoun"
-# variant NAME FEATURE: also the same build with burn's FEATURE, as NAME (a second full
-# build of burn's GPU crates: about 20 minutes on 2 cores), for one of gpu.sh's steps.
+# variant NAME FEATURE: also the same build with burn's FEATURE, as NAME (another full
+# build of burn's GPU crates on 2 cores: about 20 minutes for autotune, 53 for fusion),
+# for one of gpu.sh's steps.
 variant() {
   cargo build --release -p simoun-train --features "$FEATURES,$2" --bin simoun
   strip --strip-all -o "$OUT/$1" target/release/simoun

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU figures (docs/gpu.md, "The prepared GPU script"): on one GPU machine, within step
-# limits that add up to 8 min 10 s (10 min 10 s with a cuda bundle), with the binary and libraries of bench/gpu-bundle.sh (made
-# beforehand where Rust is), and the machine's own Python with PyTorch for the reference:
+# limits that add up to 8 min 10 s (10 min 10 s with a cuda bundle), with the binary and
+# libraries of bench/gpu-bundle.sh (made beforehand where Rust is), and the machine's own Python with PyTorch for the reference:
 #   A. `bench update` on cuda beside the PyTorch reference on the same card (b128 and b64,
 #      84x84, the paper's module at full resolution), each process's peak GPU memory;
 #   B. the same update on wgpu (our side only; the reference is A's; beside the reference
