@@ -8,6 +8,7 @@ mod experiment;
 mod fonts;
 mod plot;
 mod report;
+mod run_cost;
 mod setup;
 mod slurm;
 mod statistics;

@@ -8,6 +8,7 @@ use crate::aggregates;
 use crate::experiment::Experiment;
 use crate::fonts;
 use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, modes, read_eval_rows, write_png};
+use crate::run_cost::{RunCost, hours_minutes, median};
 use crate::statistics::ScoreMatrix;
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;
@@ -61,6 +62,7 @@ struct RunRecord {
     eval_every: Option<u64>,
     versions: Vec<String>,
     reached: Option<u64>,
+    cost: RunCost,
 }
 
 impl RunRecord {
@@ -95,6 +97,7 @@ impl RunRecord {
             .ok()
             .and_then(|t| t.lines().skip(1).filter_map(first_number).max());
         let reached = evals.iter().map(|e| e.step).max().max(trained);
+        let cost = RunCost::read(&dir)?;
         Ok(Self {
             variant: variant.into(),
             task: task.into(),
@@ -105,6 +108,7 @@ impl RunRecord {
             eval_every,
             versions,
             reached,
+            cost,
         })
     }
 
@@ -121,10 +125,14 @@ impl RunRecord {
             .and_then(|e| e.values.get(column).map(|v| (e.step, *v)))
     }
 
+    fn finished(&self, budget: u64) -> bool {
+        self.evals.iter().any(|e| e.step >= budget)
+    }
+
     fn state(&self, budget: u64) -> String {
         match self.reached {
             None => "not started".into(),
-            Some(s) if self.evals.iter().any(|e| e.step >= budget) => format!("finished ({s})"),
+            Some(s) if self.finished(budget) => format!("finished ({s})"),
             Some(s) => format!("at env step {s} of {budget}"),
         }
     }
@@ -246,6 +254,58 @@ fn our_cell(runs: &[&RunRecord], point: u64, column: &str, mode: &str) -> String
 
 /// `variant`'s seeds x tasks of headline scores at `point` in `mode`, or why it has none
 /// (the aggregates need every run).
+/// A spread of values as `median [min, max] (n runs)`, each shown by `show`; `–` for none.
+fn spread(mut values: Vec<f64>, show: impl Fn(f64) -> String) -> String {
+    let Some(mid) = median(&mut values) else {
+        return "–".into();
+    };
+    // `median` sorted them.
+    let (lo, hi) = (values[0], values[values.len() - 1]);
+    let runs = if values.len() == 1 { "run" } else { "runs" };
+    format!(
+        "{} [{}, {}] ({} {runs})",
+        show(mid),
+        show(lo),
+        show(hi),
+        values.len()
+    )
+}
+
+/// The cost section: per variant, the wall time of its finished runs and the training
+/// rate of every run that has one.
+fn cost_section(md: &mut String, runs: &[RunRecord], variants: &[&str], budget: u64) -> Result<()> {
+    writeln!(md, "## Cost\n")?;
+    writeln!(
+        md,
+        "On the machine that ran them. Wall time: each start's first to last TensorBoard \
+         event (evaluations included, the time between a stop and its resume not), summed \
+         over the run's starts, for the runs that finished; a process paused (SIGSTOP) \
+         counts its pause. updates/s: each run's median over its episodes with updates \
+         (`train.csv`), which whatever else the machine ran lowers.\n"
+    )?;
+    writeln!(
+        md,
+        "| variant | wall time per finished run, median [min, max] | updates/s, median of the runs' medians [min, max] |"
+    )?;
+    writeln!(md, "|---|---|---|")?;
+    for v in variants {
+        let mine = || runs.iter().filter(move |r| r.variant == *v);
+        let walls = mine()
+            .filter(|r| r.finished(budget))
+            .filter_map(|r| r.cost.wall_s)
+            .collect();
+        let rates = mine().filter_map(|r| r.cost.updates_per_s).collect();
+        writeln!(
+            md,
+            "| {v} | {} | {} |",
+            spread(walls, hours_minutes),
+            spread(rates, |r| format!("{r:.2}"))
+        )?;
+    }
+    writeln!(md)?;
+    Ok(())
+}
+
 fn score_matrix<'a>(
     experiment: &Experiment,
     select: &impl Fn(&str, &str) -> Vec<&'a RunRecord>,
@@ -485,6 +545,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
              come from); – where the paper has no such entry.\n"
         )?;
     }
+    cost_section(&mut md, &runs, &variants, experiment.env_steps)?;
     writeln!(md, "## Learning curves\n")?;
     for task in &experiment.tasks {
         for mode in &eval_modes {
@@ -515,9 +576,9 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
     writeln!(md, "## Runs\n")?;
     writeln!(
         md,
-        "| variant | task | seed | state | config hash | code versions | directory |"
+        "| variant | task | seed | state | wall time | updates/s | config hash | code versions | directory |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
     for r in &runs {
         let versions = if r.versions.is_empty() {
             "not recorded".to_string()
@@ -526,11 +587,17 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
         };
         writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | `{}` |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | `{}` |",
             r.variant,
             r.task,
             r.seed,
             r.state(experiment.env_steps),
+            r.cost.wall_s.map(hours_minutes).as_deref().unwrap_or("–"),
+            r.cost
+                .updates_per_s
+                .map(|u| format!("{u:.2}"))
+                .as_deref()
+                .unwrap_or("–"),
             r.config_hash.as_deref().unwrap_or("–"),
             versions,
             r.dir.display()
@@ -617,6 +684,37 @@ mod tests {
             &eval(&[(0, 1.0), (1936, 40.0)]),
         );
         write(&run("curl", 2).join("config.toml"), "eval_every = 1000\n");
+        // Costs: simoun's two finished seeds ran 1 h and 3 h (seed 2 over two starts),
+        // drq seed 2 (unfinished) has a rate but its wall time is not a finished run's.
+        let events = |dir: PathBuf, name: &str, times: &[f64]| {
+            let bytes: Vec<u8> = times
+                .iter()
+                .flat_map(|t| {
+                    let event = [&[0x09][..], &t.to_bits().to_le_bytes()].concat();
+                    let mut r = (event.len() as u64).to_le_bytes().to_vec();
+                    r.extend([0; 4]);
+                    r.extend(event);
+                    r.extend([0; 4]);
+                    r
+                })
+                .collect();
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join(format!("events.out.tfevents.{name}")), bytes).unwrap();
+        };
+        events(run("simoun", 1), "1.h.1", &[0.0, 1800.0, 3600.0]);
+        events(run("simoun", 2), "1.h.1", &[0.0, 3600.0]);
+        events(run("simoun", 2), "9.h.2", &[90_000.0, 97_200.0]);
+        events(run("drq", 2), "1.h.1", &[0.0, 60.0]);
+        let train = |rates: &str| format!("env_step,episode,updates_per_s\n{rates}");
+        write(
+            &run("simoun", 1).join("train.csv"),
+            &train("1000,0,0.000\n2000,1,0.500\n"),
+        );
+        write(
+            &run("simoun", 2).join("train.csv"),
+            &train("1000,0,0.700\n2000,1,0.900\n"),
+        );
+        write(&run("drq", 2).join("train.csv"), &train("1000,0,3.000\n"));
         let args = ReportArgs {
             exp_dir: runs.clone(),
             experiment: None,
@@ -639,6 +737,19 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("abc (from 0); def (from 1000)"), "{md}");
+        assert!(
+            md.contains("| simoun | 2 h 00 min [1 h 00 min, 3 h 00 min] (2 runs) | 0.65 [0.50, 0.80] (2 runs) |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| drq | – | 3.00 [3.00, 3.00] (1 run) |"),
+            "{md}"
+        );
+        assert!(md.contains("| curl | – | – |"), "{md}");
+        assert!(
+            md.contains("| simoun | cartpole-swingup | 2 | finished (2000) | 3 h 00 min | 0.80 |"),
+            "{md}"
+        );
         assert!(
             md.contains("| drq | cartpole-swingup | 2 | at env step 1000 of 2000 |"),
             "{md}"
