@@ -40,10 +40,25 @@ pub struct EvalPoint {
 /// A line of a figure and its legend name.
 #[derive(Debug)]
 pub struct Curve {
-    /// Legend name.
-    pub name: String,
+    /// Legend name; `None` leaves the line out of the legend (a run of a variant already
+    /// named there).
+    pub name: Option<String>,
     /// Its points, by env step.
     pub points: Vec<EvalPoint>,
+    /// Its colour, an index into [`COLORS`]; `None` takes the curve's place in the figure,
+    /// so that lines of one series can share one colour.
+    pub color: Option<usize>,
+}
+
+impl Curve {
+    /// A named line in the colour of its place in the figure.
+    pub fn named(name: String, points: Vec<EvalPoint>) -> Self {
+        Self {
+            name: Some(name),
+            points,
+            color: None,
+        }
+    }
 }
 
 /// One row of an `eval.csv`: its env step and every other numeric cell by column name
@@ -155,10 +170,7 @@ fn curves_of(arg: &str) -> Result<Vec<Curve>> {
             .unwrap_or_else(|| dir.display().to_string())
     });
     if dir.join("eval.csv").exists() {
-        return Ok(vec![Curve {
-            name: base,
-            points: read_eval(&dir.join("eval.csv"))?,
-        }]);
+        return Ok(vec![Curve::named(base, read_eval(&dir.join("eval.csv"))?)]);
     }
     let mut seeds: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}", dir.display()))?
@@ -180,10 +192,10 @@ fn curves_of(arg: &str) -> Result<Vec<Curve>> {
         .iter()
         .map(|s| {
             let seed = s.file_name().expect("listed").to_string_lossy();
-            Ok(Curve {
-                name: format!("{base}, {seed}"),
-                points: read_eval(&s.join("eval.csv"))?,
-            })
+            Ok(Curve::named(
+                format!("{base}, {seed}"),
+                read_eval(&s.join("eval.csv"))?,
+            ))
         })
         .collect()
 }
@@ -201,7 +213,9 @@ fn summary(curve: &Curve, threshold: Option<f64>) -> String {
         .fold(f64::NEG_INFINITY, f64::max);
     let mut line = format!(
         "{}: final {:.1} at {}, best {best:.1}",
-        curve.name, last.mean, last.step
+        curve.name.as_deref().unwrap_or(""),
+        last.mean,
+        last.step
     );
     if let Some(t) = threshold {
         match curve.points.iter().find(|p| p.mean >= t) {
@@ -306,7 +320,7 @@ where
         .y_label_formatter(&|y| format!("{y:.0}"))
         .draw()?;
     for (i, curve) in curves.iter().enumerate() {
-        let (r, g, b) = COLORS[i % COLORS.len()];
+        let (r, g, b) = COLORS[curve.color.unwrap_or(i) % COLORS.len()];
         let color = RGBColor(r, g, b).to_rgba();
         let band: Vec<(f64, f64)> = curve
             .points
@@ -329,12 +343,12 @@ where
             .iter()
             .map(|p| (p.step as f64, p.mean))
             .collect();
-        chart
-            .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?
-            .label(curve.name.clone())
-            .legend(move |(x, y)| {
+        let series = chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?;
+        if let Some(name) = &curve.name {
+            series.label(name.clone()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
             });
+        }
         chart.draw_series(line.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
     }
     chart
@@ -393,7 +407,7 @@ mod tests {
         }
         let curves = curves_of(&format!("{}=ours", d.display())).unwrap();
         assert_eq!(curves.len(), 2);
-        assert_eq!(curves[0].name, "ours, seed-1");
+        assert_eq!(curves[0].name.as_deref(), Some("ours, seed-1"));
         assert_eq!(
             summary(&curves[0], Some(700.0)),
             "ours, seed-1: final 720.0 at 10000, best 720.0, first >= 700 at 10000"

@@ -112,6 +112,15 @@ impl RunRecord {
         })
     }
 
+    /// The point an evaluation at `step` stands for: the multiple of the evaluation
+    /// interval at or below it (the step itself when the interval is not known).
+    fn point_of(&self, step: u64) -> u64 {
+        match self.eval_every {
+            Some(every) if every > 0 => step / every * every,
+            _ => step,
+        }
+    }
+
     /// The evaluation that stands for env step `point`: the first at or after it within
     /// one evaluation interval (a run resumed from a SIGTERM checkpoint, which cuts an
     /// episode, evaluates at shifted steps: 20936 for 20000), with its step and the value
@@ -341,12 +350,15 @@ fn method(experiment: &Experiment, variant: &str) -> String {
 
 /// The curve of `variant` on `task` in evaluation mode `mode`: at each evaluated step, the
 /// mean and std over the seeds that have it.
-fn curve(runs: &[&RunRecord], variant: &str, mode: &str) -> Curve {
+/// A variant's mean curve over its seeds, with the std as its band. Each evaluation counts
+/// at the point it stands for, as in the tables (a resumed run's 50744 at 50000), so that
+/// seeds evaluated at shifted steps average together.
+fn curve(runs: &[&RunRecord], variant: &str, mode: &str, color: usize) -> Curve {
     let mut by_step: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
     for run in runs {
         for e in run.evals.iter().filter(|e| e.mode == mode) {
             if let Some(v) = e.values.get("mean_return") {
-                by_step.entry(e.step).or_default().push(*v);
+                by_step.entry(run.point_of(e.step)).or_default().push(*v);
             }
         }
     }
@@ -367,7 +379,43 @@ fn curve(runs: &[&RunRecord], variant: &str, mode: &str) -> Curve {
     } else {
         format!("{variant} ({with} of {seeds} seeds)")
     };
-    Curve { name, points }
+    Curve {
+        name: Some(name),
+        points,
+        color: Some(color),
+    }
+}
+
+/// Each run's own curve at the steps it evaluated, in its variant's colour, the variant
+/// named once in the legend.
+fn run_curves(runs: &[&RunRecord], variant: &str, mode: &str, color: usize) -> Vec<Curve> {
+    let mut named = false;
+    runs.iter()
+        .filter_map(|run| {
+            let points: Vec<EvalPoint> = run
+                .evals
+                .iter()
+                .filter(|e| e.mode == mode)
+                .filter_map(|e| {
+                    e.values.get("mean_return").map(|&mean| EvalPoint {
+                        step: e.step,
+                        mean,
+                        std: 0.0,
+                    })
+                })
+                .collect();
+            if points.is_empty() {
+                return None;
+            }
+            let name = (!named).then(|| format!("{variant} (a line per seed)"));
+            named = true;
+            Some(Curve {
+                name,
+                points,
+                color: Some(color),
+            })
+        })
+        .collect()
 }
 
 /// Draws `curves` into a PNG at `path`.
@@ -556,7 +604,8 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
             };
             let curves: Vec<Curve> = variants
                 .iter()
-                .map(|v| curve(&select(v, task), v, mode))
+                .enumerate()
+                .map(|(i, v)| curve(&select(v, task), v, mode, i))
                 .filter(|c| !c.points.is_empty())
                 .collect();
             if curves.is_empty() {
@@ -570,7 +619,22 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
                 experiment.env_steps,
                 &out.join(&png),
             )?;
-            writeln!(md, "![{title}]({png})\n")?;
+            let each: Vec<Curve> = variants
+                .iter()
+                .enumerate()
+                .flat_map(|(i, v)| run_curves(&select(v, task), v, mode, i))
+                .collect();
+            let runs_png = format!("{name}-runs.png");
+            draw_png(
+                &each,
+                &format!("{}: {title} (each run)", experiment.name),
+                experiment.env_steps,
+                &out.join(&runs_png),
+            )?;
+            writeln!(
+                md,
+                "![{title}]({png})\n\n![{title}, each run]({runs_png})\n"
+            )?;
         }
     }
     writeln!(md, "## Runs\n")?;
@@ -759,8 +823,11 @@ mod tests {
             "{md}"
         );
         assert!(md.contains(&format!("{:016x}", fnv1a(b"seed = 1\n"))));
-        let png = std::fs::read(root.join("out/cartpole-swingup.png")).unwrap();
-        assert_eq!(&png[1..4], b"PNG");
+        for figure in ["cartpole-swingup.png", "cartpole-swingup-runs.png"] {
+            let png = std::fs::read(root.join("out").join(figure)).unwrap();
+            assert_eq!(&png[1..4], b"PNG", "{figure}");
+            assert!(md.contains(&format!("]({figure})")), "{md}");
+        }
         // The aggregates: at 1000 simoun and drq have every run; simoun's two seeds both
         // beat drq's, so P(simoun > drq) is 1 in every resample; curl is named short.
         assert!(md.contains("### Aggregates at 1000 env steps"), "{md}");
@@ -784,6 +851,49 @@ mod tests {
 
     fn run_report(root: &Path, args: &ReportArgs) {
         run(root, args).unwrap();
+    }
+
+    fn record(seed: u64, steps: &[(u64, f64)]) -> RunRecord {
+        RunRecord {
+            variant: "simoun".into(),
+            task: "cartpole-swingup".into(),
+            seed,
+            dir: PathBuf::new(),
+            evals: steps
+                .iter()
+                .map(|&(step, r)| EvalRow {
+                    step,
+                    mode: "train".into(),
+                    values: [("mean_return".to_string(), r)].into(),
+                })
+                .collect(),
+            config_hash: None,
+            eval_every: Some(1000),
+            versions: Vec::new(),
+            reached: steps.last().map(|s| s.0),
+            cost: RunCost::default(),
+        }
+    }
+
+    /// A seed evaluated at a shifted step (1936 after a resume) averages with the others at
+    /// the point it stands for (1000), so the mean curve has one point per interval; the
+    /// runs' own curves keep their steps, their variant named once.
+    #[test]
+    fn shifted_evaluations_average_at_their_point() {
+        let a = record(1, &[(0, 10.0), (1000, 100.0), (2000, 300.0)]);
+        let b = record(2, &[(0, 20.0), (1936, 200.0), (2000, 500.0)]);
+        let mean = curve(&[&a, &b], "simoun", "train", 3);
+        let steps: Vec<u64> = mean.points.iter().map(|p| p.step).collect();
+        assert_eq!(steps, [0, 1000, 2000]);
+        assert_eq!((mean.points[1].mean, mean.points[1].std), (150.0, 50.0));
+        assert_eq!(mean.name.as_deref(), Some("simoun (2 seeds)"));
+        assert_eq!(mean.color, Some(3));
+        let each = run_curves(&[&a, &b], "simoun", "train", 3);
+        assert_eq!(each.len(), 2);
+        assert_eq!(each[1].points[1].step, 1936);
+        assert_eq!(each[0].name.as_deref(), Some("simoun (a line per seed)"));
+        assert_eq!(each[1].name, None);
+        assert!(each.iter().all(|c| c.color == Some(3)));
     }
 
     #[test]
