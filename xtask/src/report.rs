@@ -93,11 +93,12 @@ impl RunRecord {
                     .collect()
             })
             .unwrap_or_default();
-        let trained = std::fs::read_to_string(dir.join("train.csv"))
-            .ok()
+        let train = std::fs::read_to_string(dir.join("train.csv")).ok();
+        let trained = train
+            .as_ref()
             .and_then(|t| t.lines().skip(1).filter_map(first_number).max());
         let reached = evals.iter().map(|e| e.step).max().max(trained);
-        let cost = RunCost::read(&dir)?;
+        let cost = RunCost::read(&dir, train.as_deref())?;
         Ok(Self {
             variant: variant.into(),
             task: task.into(),
@@ -261,8 +262,6 @@ fn our_cell(runs: &[&RunRecord], point: u64, column: &str, mode: &str) -> String
     cell
 }
 
-/// `variant`'s seeds x tasks of headline scores at `point` in `mode`, or why it has none
-/// (the aggregates need every run).
 /// A spread of values as `median [min, max] (n runs)`, each shown by `show`; `–` for none.
 fn spread(mut values: Vec<f64>, show: impl Fn(f64) -> String) -> String {
     let Some(mid) = median(&mut values) else {
@@ -278,6 +277,11 @@ fn spread(mut values: Vec<f64>, show: impl Fn(f64) -> String) -> String {
         show(hi),
         values.len()
     )
+}
+
+/// A training rate as the report shows it.
+fn updates_per_s(rate: f64) -> String {
+    format!("{rate:.2}")
 }
 
 /// The cost section: per variant, the wall time of its finished runs and the training
@@ -308,13 +312,15 @@ fn cost_section(md: &mut String, runs: &[RunRecord], variants: &[&str], budget: 
             md,
             "| {v} | {} | {} |",
             spread(walls, hours_minutes),
-            spread(rates, |r| format!("{r:.2}"))
+            spread(rates, updates_per_s)
         )?;
     }
     writeln!(md)?;
     Ok(())
 }
 
+/// `variant`'s seeds x tasks of headline scores at `point` in `mode`, or why it has none
+/// (the aggregates need every run).
 fn score_matrix<'a>(
     experiment: &Experiment,
     select: &impl Fn(&str, &str) -> Vec<&'a RunRecord>,
@@ -348,8 +354,6 @@ fn method(experiment: &Experiment, variant: &str) -> String {
         .unwrap_or_else(|| "simoun".into())
 }
 
-/// The curve of `variant` on `task` in evaluation mode `mode`: at each evaluated step, the
-/// mean and std over the seeds that have it.
 /// A variant's mean curve over its seeds, with the std as its band. Each evaluation counts
 /// at the point it stands for, as in the tables (a resumed run's 50744 at 50000), so that
 /// seeds evaluated at shifted steps average together.
@@ -659,7 +663,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
             r.cost.wall_s.map(hours_minutes).as_deref().unwrap_or("–"),
             r.cost
                 .updates_per_s
-                .map(|u| format!("{u:.2}"))
+                .map(updates_per_s)
                 .as_deref()
                 .unwrap_or("–"),
             r.config_hash.as_deref().unwrap_or("–"),
@@ -676,6 +680,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run_cost::event_record;
 
     fn write(path: &Path, text: &str) {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
@@ -751,17 +756,7 @@ mod tests {
         // Costs: simoun's two finished seeds ran 1 h and 3 h (seed 2 over two starts),
         // drq seed 2 (unfinished) has a rate but its wall time is not a finished run's.
         let events = |dir: PathBuf, name: &str, times: &[f64]| {
-            let bytes: Vec<u8> = times
-                .iter()
-                .flat_map(|t| {
-                    let event = [&[0x09][..], &t.to_bits().to_le_bytes()].concat();
-                    let mut r = (event.len() as u64).to_le_bytes().to_vec();
-                    r.extend([0; 4]);
-                    r.extend(event);
-                    r.extend([0; 4]);
-                    r
-                })
-                .collect();
+            let bytes: Vec<u8> = times.iter().flat_map(|&t| event_record(t, 0)).collect();
             std::fs::create_dir_all(&dir).unwrap();
             std::fs::write(dir.join(format!("events.out.tfevents.{name}")), bytes).unwrap();
         };

@@ -17,11 +17,16 @@ pub struct RunCost {
 }
 
 impl RunCost {
-    /// Reads the cost of the run in `dir` (`events.out.tfevents.*` and `train.csv`).
-    pub fn read(dir: &Path) -> Result<Self> {
+    /// Reads the cost of the run in `dir`: its `events.out.tfevents.*` files and the text
+    /// of its `train.csv` (`None` without one), which the caller has read already.
+    pub fn read(dir: &Path, train_csv: Option<&str>) -> Result<Self> {
+        let updates_per_s = match train_csv {
+            Some(text) => training_rate(text, &dir.join("train.csv"))?,
+            None => None,
+        };
         Ok(Self {
             wall_s: wall_seconds(dir)?,
-            updates_per_s: training_rate(&dir.join("train.csv"))?,
+            updates_per_s,
         })
     }
 }
@@ -107,12 +112,9 @@ fn varint(bytes: &mut &[u8]) -> Option<u64> {
     None
 }
 
-/// The median of the nonzero `updates_per_s` cells of a `train.csv`; `None` without the
-/// file, the column or an episode with updates.
-fn training_rate(path: &Path) -> Result<Option<f64>> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(None);
-    };
+/// The median of the nonzero `updates_per_s` cells of a `train.csv`'s text (read from
+/// `path`, which errors name); `None` without the column or an episode with updates.
+fn training_rate(text: &str, path: &Path) -> Result<Option<f64>> {
     let mut lines = text.lines().enumerate();
     let Some(column) = lines
         .next()
@@ -160,32 +162,33 @@ pub fn hours_minutes(seconds: f64) -> String {
     }
 }
 
+/// One TFRecord holding an `Event` with `step` and then `wall_time` (CRCs zero: the
+/// reader does not check them), for tests that write event files.
+#[cfg(test)]
+pub fn event_record(wall_time: f64, step: u64) -> Vec<u8> {
+    let mut event = vec![0x10]; // field 2 (step), varint: before field 1 on purpose
+    let mut s = step;
+    loop {
+        let b = (s & 0x7f) as u8;
+        s >>= 7;
+        if s == 0 {
+            event.push(b);
+            break;
+        }
+        event.push(b | 0x80);
+    }
+    event.push(0x09); // field 1, 64-bit
+    event.extend(wall_time.to_bits().to_le_bytes());
+    let mut bytes = (event.len() as u64).to_le_bytes().to_vec();
+    bytes.extend([0; 4]);
+    bytes.extend(event);
+    bytes.extend([0; 4]);
+    bytes
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// One TFRecord holding an `Event` with `wall_time` and `step` (CRCs zero: the reader
-    /// does not check them).
-    fn record(wall_time: f64, step: u64) -> Vec<u8> {
-        let mut event = vec![0x10]; // field 2 (step), varint: before field 1 on purpose
-        let mut s = step;
-        loop {
-            let b = (s & 0x7f) as u8;
-            s >>= 7;
-            if s == 0 {
-                event.push(b);
-                break;
-            }
-            event.push(b | 0x80);
-        }
-        event.push(0x09); // field 1, 64-bit
-        event.extend(wall_time.to_bits().to_le_bytes());
-        let mut bytes = (event.len() as u64).to_le_bytes().to_vec();
-        bytes.extend([0; 4]);
-        bytes.extend(event);
-        bytes.extend([0; 4]);
-        bytes
-    }
 
     /// Two starts' files sum their own spans (the gap between them is not counted); a
     /// record cut short is left out; the rate is the median of the nonzero episodes.
@@ -194,15 +197,15 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("simoun-cost-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let first: Vec<u8> = [
-            record(1000.0, 0),
-            record(1100.0, 1000),
-            record(1600.0, 5000),
+            event_record(1000.0, 0),
+            event_record(1100.0, 1000),
+            event_record(1600.0, 5000),
         ]
         .concat();
         std::fs::write(dir.join("events.out.tfevents.1000.host.1"), &first).unwrap();
-        let mut second = [record(9000.0, 5000), record(9300.0, 6000)].concat();
+        let mut second = [event_record(9000.0, 5000), event_record(9300.0, 6000)].concat();
         // A record cut short by a kill: its wall time (a day later) must not count.
-        second.extend(&record(95_000.0, 7000)[..20]);
+        second.extend(&event_record(95_000.0, 7000)[..20]);
         std::fs::write(dir.join("events.out.tfevents.9000.host.2"), &second).unwrap();
         std::fs::write(
             dir.join("train.csv"),
@@ -210,19 +213,23 @@ mod tests {
              1000,0,1.0,0.000,0\n2000,1,2.0,3.000,0\n3000,2,2.0,1.000,0\n4000,3,2.0,2.500,0\n",
         )
         .unwrap();
-        let cost = RunCost::read(&dir).unwrap();
+        let read = |dir: &Path| {
+            let train = std::fs::read_to_string(dir.join("train.csv")).ok();
+            RunCost::read(dir, train.as_deref())
+        };
+        let cost = read(&dir).unwrap();
         assert_eq!(cost.wall_s, Some(600.0 + 300.0));
         assert_eq!(cost.updates_per_s, Some(2.5));
         // A cell that is not a number names the file, the line and the column.
         std::fs::write(dir.join("train.csv"), "env_step,updates_per_s\n1000,fast\n").unwrap();
-        let err = format!("{:#}", RunCost::read(&dir).unwrap_err());
+        let err = format!("{:#}", read(&dir).unwrap_err());
         assert!(
             err.contains("train.csv line 2: `updates_per_s` is `fast`"),
             "{err}"
         );
         std::fs::remove_dir_all(&dir).ok();
         // A run never started costs nothing known.
-        assert_eq!(RunCost::read(&dir).unwrap(), RunCost::default());
+        assert_eq!(read(&dir).unwrap(), RunCost::default());
     }
 
     #[test]
