@@ -50,6 +50,10 @@ pub struct SweepArgs {
     /// needs first.
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     variants: Vec<String>,
+    /// Only these seeds (comma-separated), for example one seed's runs to finish on a
+    /// machine of their own while the others' files are elsewhere.
+    #[arg(long, value_delimiter = ',', value_name = "SEEDS")]
+    seeds: Vec<u64>,
 }
 
 impl SweepArgs {
@@ -83,8 +87,23 @@ fn load(root: &Path, args: &SweepArgs) -> Result<(Experiment, Vec<Run>)> {
                 .join(", ")
         );
     }
+    if let Some(unknown) = args.seeds.iter().find(|s| !experiment.seeds.contains(s)) {
+        bail!(
+            "--seeds: {} has no seed {unknown} (it has {})",
+            args.experiment,
+            experiment
+                .seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     if !args.variants.is_empty() {
         runs.retain(|r| args.variants.contains(&r.variant));
+    }
+    if !args.seeds.is_empty() {
+        runs.retain(|r| args.seeds.contains(&r.seed));
     }
     if let Some(backend) = &args.backend {
         for run in &mut runs {
@@ -367,6 +386,7 @@ printf 'env_step,mean_return,std_return,episodes
             runs: base.join("runs"),
             backend: None,
             variants: Vec::new(),
+            seeds: Vec::new(),
         };
         run(&base, &args, 2, "cargo").unwrap();
         let first = std::fs::read_to_string(&calls).unwrap();
@@ -437,6 +457,7 @@ printf 'env_step,mean_return,std_return,episodes
             runs: base.join("runs"),
             backend: None,
             variants: Vec::new(),
+            seeds: Vec::new(),
         };
         std::fs::write(
             base.join("experiments/f.toml"),
@@ -449,7 +470,7 @@ printf 'env_step,mean_return,std_return,episodes
     }
 
     #[test]
-    fn variants_filter_the_runs_and_a_sweep_takes_them_seed_by_seed() {
+    fn variants_and_seeds_filter_the_runs_and_a_sweep_takes_them_seed_by_seed() {
         let base = std::env::temp_dir().join(format!("xtask-order-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&base);
         std::fs::create_dir_all(base.join("experiments")).unwrap();
@@ -457,12 +478,14 @@ printf 'env_step,mean_return,std_return,episodes
                     observation = \"state\"\nenv_steps = 2000\n[[variants]]\nname = \"a\"\n\
                     [[variants]]\nname = \"b\"\n[[variants]]\nname = \"c\"\n";
         std::fs::write(base.join("experiments/t.toml"), text).unwrap();
-        let args = |variants: &[&str]| SweepArgs {
+        let filtered = |variants: &[&str], seeds: &[u64]| SweepArgs {
             experiment: "t".into(),
             runs: base.join("runs"),
             backend: None,
             variants: variants.iter().map(|v| v.to_string()).collect(),
+            seeds: seeds.to_vec(),
         };
+        let args = |variants: &[&str]| filtered(variants, &[]);
         let names = |runs: &[Run]| {
             runs.iter()
                 .map(|r| format!("{}{}", r.variant, r.seed))
@@ -479,6 +502,12 @@ printf 'env_step,mean_return,std_return,episodes
             err.contains("no variant `d`") && err.contains("a, b, c"),
             "{err}"
         );
+        let one_seed = experiment_runs(&base, &filtered(&["b"], &[1]));
+        assert_eq!(names(&one_seed), ["b1"]);
+        let err = load(&base, &filtered(&[], &[3, 2]))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no seed 2") && err.contains("3, 1"), "{err}");
         let _ = std::fs::remove_dir_all(&base);
     }
 }
