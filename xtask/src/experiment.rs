@@ -26,6 +26,8 @@ pub struct Variant {
 pub struct Experiment {
     /// The file's stem.
     pub name: String,
+    /// The file it was read from (`NAME.toml` for a parsed text).
+    pub file: PathBuf,
     /// What it reproduces.
     pub description: String,
     /// Task presets (`configs/tasks/`).
@@ -90,6 +92,25 @@ impl Experiment {
         }
     }
 
+    /// The experiment whose runs are in `exp_dir` (`RUNS/EXP`): `name` (a name or file)
+    /// or, without one, the directory's name.
+    pub fn of_runs(root: &Path, exp_dir: &Path, name: Option<&str>) -> Result<Self> {
+        let name = match name {
+            Some(name) => name.to_string(),
+            None => exp_dir
+                .file_name()
+                .and_then(|n| n.to_str())
+                .with_context(|| {
+                    format!(
+                        "{}: name the experiment with --experiment",
+                        exp_dir.display()
+                    )
+                })?
+                .to_string(),
+        };
+        Self::load(&Self::resolve(root, &name))
+    }
+
     /// Reads and checks an experiment file; errors name the file and the field.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
@@ -99,7 +120,10 @@ impl Experiment {
             .and_then(|s| s.to_str())
             .context("an experiment file needs a name")?
             .to_string();
-        Self::parse(&name, &text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        let mut experiment =
+            Self::parse(&name, &text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        experiment.file = path.to_path_buf();
+        Ok(experiment)
     }
 
     /// Parses the text of experiment `name`.
@@ -291,6 +315,7 @@ impl Experiment {
         }
         Ok(Self {
             name: name.to_string(),
+            file: PathBuf::from(format!("{name}.toml")),
             description: table
                 .get("description")
                 .and_then(|d| d.as_str())
@@ -403,6 +428,17 @@ impl Run {
     }
 }
 
+/// The last env step that the `eval.csv` at `path` logs an evaluation at (`None` without
+/// the file or a row).
+pub fn evaluated_to(path: &Path) -> Option<u64> {
+    std::fs::read_to_string(path).ok().and_then(|text| {
+        text.lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').next()?.parse::<u64>().ok())
+            .max()
+    })
+}
+
 /// Where a run stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunStatus {
@@ -423,15 +459,7 @@ impl RunStatus {
         if !has_checkpoint {
             return Self::New;
         }
-        let evaluated_to = std::fs::read_to_string(run.dir.join("eval.csv"))
-            .ok()
-            .and_then(|text| {
-                text.lines()
-                    .skip(1)
-                    .filter_map(|l| l.split(',').next()?.parse::<u64>().ok())
-                    .max()
-            });
-        if evaluated_to.is_some_and(|s| s >= run.env_steps) {
+        if evaluated_to(&run.dir.join("eval.csv")).is_some_and(|s| s >= run.env_steps) {
             Self::Finished
         } else {
             Self::Interrupted

@@ -4,6 +4,7 @@
 //! prepares `.venv` and `.deps/mujoco` and only then builds the crates that link them.
 
 mod aggregates;
+mod collect;
 mod experiment;
 mod fonts;
 mod plot;
@@ -52,6 +53,9 @@ enum XCommand {
     /// An experiment's runs as report.md with PNG learning curves: the paper's tables
     /// with its numbers beside ours, and every run's state (no setup needed).
     Report(report::ReportArgs),
+    /// Copy an experiment's finished runs (their text files, and their wall time as
+    /// cost.toml) into a results tree that `report` reads (no setup needed).
+    Collect(collect::CollectArgs),
     /// An experiment's runs (`experiments/NAME.toml`): `plan` lists them, `run` runs the
     /// unfinished ones here, `slurm` submits them as a job array (docs/experiments.md).
     Sweep {
@@ -75,6 +79,9 @@ fn main() -> Result<()> {
     let layout = setup::Layout::discover()?;
     if let XCommand::Report(args) = &cli.command {
         return report::run(&layout.root, args);
+    }
+    if let XCommand::Collect(args) = &cli.command {
+        return collect::run(&layout.root, args);
     }
     if let XCommand::Sweep {
         command: sweep::SweepCommand::Plan(args),
@@ -103,7 +110,7 @@ fn main() -> Result<()> {
         XCommand::Sweep {
             command: sweep::SweepCommand::Slurm { sweep, options },
         } => return sweep::slurm(&layout.root, &sweep, &options, &cargo()).map(drop),
-        XCommand::Plot(_) | XCommand::Report(_) | XCommand::Sweep { .. } => {
+        XCommand::Plot(_) | XCommand::Report(_) | XCommand::Collect(_) | XCommand::Sweep { .. } => {
             unreachable!("handled before setup")
         }
     };

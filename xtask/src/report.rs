@@ -292,9 +292,10 @@ fn cost_section(md: &mut String, runs: &[RunRecord], variants: &[&str], budget: 
         md,
         "On the machine that ran them. Wall time: each start's first to last TensorBoard \
          event (evaluations included, the time between a stop and its resume not), summed \
-         over the run's starts, for the runs that finished; a process paused (SIGSTOP) \
-         counts its pause. updates/s: each run's median over its episodes with updates \
-         (`train.csv`), which whatever else the machine ran lowers.\n"
+         over the run's starts (a collected run's `cost.toml`), for the runs that \
+         finished; a process paused (SIGSTOP) counts its pause. updates/s: each run's \
+         median over its episodes with updates (`train.csv`), which whatever else the \
+         machine ran lowers.\n"
     )?;
     writeln!(
         md,
@@ -431,22 +432,7 @@ fn draw_png(curves: &[Curve], title: &str, x_max: u64, path: &Path) -> Result<()
 
 /// Runs `cargo xtask report`.
 pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
-    let exp_name = match &args.experiment {
-        Some(e) => e.clone(),
-        None => args
-            .exp_dir
-            .file_name()
-            .and_then(|n| n.to_str())
-            .with_context(|| {
-                format!(
-                    "{}: name the experiment with --experiment",
-                    args.exp_dir.display()
-                )
-            })?
-            .to_string(),
-    };
-    let file = Experiment::resolve(root, &exp_name);
-    let experiment = Experiment::load(&file)?;
+    let experiment = Experiment::of_runs(root, &args.exp_dir, args.experiment.as_deref())?;
     if !args.exp_dir.is_dir() {
         bail!("{}: not a directory of runs", args.exp_dir.display());
     }
@@ -502,7 +488,11 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
          evaluation return (mean action) at that env step; a run short of it says where it \
          stands.\n",
         args.exp_dir.display(),
-        file.strip_prefix(root).unwrap_or(&file).display(),
+        experiment
+            .file
+            .strip_prefix(root)
+            .unwrap_or(&experiment.file)
+            .display(),
         variants.len(),
         experiment.tasks.len(),
         experiment.seeds.len(),

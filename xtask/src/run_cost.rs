@@ -2,9 +2,10 @@
 //! an experiment: its wall time, read from its TensorBoard event files (each start's first
 //! to last event, summed over its starts, so the hours between a stop and its resume do
 //! not count), and its training rate, the median of its episodes' `updates_per_s` in
-//! `train.csv` (the episodes with updates).
+//! `train.csv` (the episodes with updates). A run's files copied out of its run directory
+//! (`cargo xtask collect`) carry the wall time in `cost.toml` instead of the event files.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::Path;
 
 /// A run's wall time and training rate; `None` where its files do not say.
@@ -17,26 +18,86 @@ pub struct RunCost {
 }
 
 impl RunCost {
-    /// Reads the cost of the run in `dir`: its `events.out.tfevents.*` files and the text
-    /// of its `train.csv` (`None` without one), which the caller has read already.
+    /// Reads the cost of the run in `dir`: its `events.out.tfevents.*` files (or, without
+    /// any, its `cost.toml`) and the text of its `train.csv` (`None` without one), which
+    /// the caller has read already.
     pub fn read(dir: &Path, train_csv: Option<&str>) -> Result<Self> {
         let updates_per_s = match train_csv {
             Some(text) => training_rate(text, &dir.join("train.csv"))?,
             None => None,
         };
+        let wall_s = match event_wall_time(dir)? {
+            Some(wall) => Some(wall.seconds),
+            None => recorded_wall_seconds(&dir.join(COST_FILE))?,
+        };
         Ok(Self {
-            wall_s: wall_seconds(dir)?,
+            wall_s,
             updates_per_s,
         })
     }
 }
 
+/// The file in a collected run's directory that keeps its wall time.
+pub const COST_FILE: &str = "cost.toml";
+
+/// A run's wall time as its event files tell it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventWallTime {
+    /// Seconds from each start's first event to its last, summed.
+    pub seconds: f64,
+    /// The starts (event files with at least one complete record).
+    pub starts: usize,
+}
+
+impl EventWallTime {
+    /// `cost.toml`'s text for it: the wall time where the event files are not copied.
+    pub fn cost_toml(&self) -> String {
+        format!(
+            "# Written by `cargo xtask collect` from the run's TensorBoard event files: each\n\
+             # start's first to last event, summed over its {} start(s) ({}).\n\
+             wall_s = {:.1}\n",
+            self.starts,
+            hours_minutes(self.seconds),
+            self.seconds
+        )
+    }
+}
+
+/// The `wall_s` of a `cost.toml` (`None` without the file).
+fn recorded_wall_seconds(path: &Path) -> Result<Option<f64>> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(None);
+    };
+    let table: toml::Table = text
+        .parse()
+        .with_context(|| format!("{}: not TOML", path.display()))?;
+    let seconds = match table.get("wall_s") {
+        Some(toml::Value::Float(s)) => *s,
+        Some(toml::Value::Integer(s)) => *s as f64,
+        Some(other) => bail!(
+            "{}: `wall_s` is {other}, expected a number of seconds",
+            path.display()
+        ),
+        None => bail!(
+            "{}: no `wall_s` (the run's wall time in seconds)",
+            path.display()
+        ),
+    };
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        bail!(
+            "{}: `wall_s` is {seconds}, expected seconds >= 0",
+            path.display()
+        );
+    }
+    Ok(Some(seconds))
+}
+
 /// The run's wall time over its event files, one per start; `None` without any.
-fn wall_seconds(dir: &Path) -> Result<Option<f64>> {
+pub fn event_wall_time(dir: &Path) -> Result<Option<EventWallTime>> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(None);
     };
-    let mut total = None;
+    let mut total: Option<EventWallTime> = None;
     for entry in entries {
         let path = entry.with_context(|| format!("{}", dir.display()))?.path();
         let is_events = path
@@ -49,7 +110,12 @@ fn wall_seconds(dir: &Path) -> Result<Option<f64>> {
         let bytes = std::fs::read(&path).with_context(|| format!("{}", path.display()))?;
         let times = event_wall_times(&bytes);
         if let (Some(first), Some(last)) = (times.first(), times.last()) {
-            *total.get_or_insert(0.0) += (last - first).max(0.0);
+            let wall = total.get_or_insert(EventWallTime {
+                seconds: 0.0,
+                starts: 0,
+            });
+            wall.seconds += (last - first).max(0.0);
+            wall.starts += 1;
         }
     }
     Ok(total)
@@ -230,6 +296,36 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
         // A run never started costs nothing known.
         assert_eq!(read(&dir).unwrap(), RunCost::default());
+    }
+
+    /// A collected run's `cost.toml` gives the wall time its event files gave; a bad one
+    /// names the file and the field.
+    #[test]
+    fn a_collected_run_keeps_its_wall_time_in_cost_toml() {
+        let base = std::env::temp_dir().join(format!("simoun-cost-toml-{}", std::process::id()));
+        let (run, copy) = (base.join("run"), base.join("copy"));
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::create_dir_all(&copy).unwrap();
+        let events = [event_record(100.0, 0), event_record(4000.25, 9000)].concat();
+        std::fs::write(run.join("events.out.tfevents.100.host.1"), events).unwrap();
+        let wall = event_wall_time(&run).unwrap().unwrap();
+        assert_eq!((wall.seconds, wall.starts), (3900.25, 1));
+        std::fs::write(copy.join(COST_FILE), wall.cost_toml()).unwrap();
+        let cost = RunCost::read(&copy, None).unwrap();
+        assert!((cost.wall_s.unwrap() - 3900.25).abs() < 0.1, "{cost:?}");
+        // The event files win where both are there.
+        std::fs::write(run.join(COST_FILE), "wall_s = 1\n").unwrap();
+        assert_eq!(RunCost::read(&run, None).unwrap().wall_s, Some(3900.25));
+        std::fs::write(copy.join(COST_FILE), "wall_s = \"6 h\"\n").unwrap();
+        let err = format!("{:#}", RunCost::read(&copy, None).unwrap_err());
+        assert!(
+            err.contains("cost.toml: `wall_s` is \"6 h\", expected a number"),
+            "{err}"
+        );
+        std::fs::write(copy.join(COST_FILE), "seconds = 5\n").unwrap();
+        let err = format!("{:#}", RunCost::read(&copy, None).unwrap_err());
+        assert!(err.contains("cost.toml: no `wall_s`"), "{err}");
+        std::fs::remove_dir_all(&base).ok();
     }
 
     #[test]
