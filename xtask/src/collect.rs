@@ -36,8 +36,10 @@ const RUN_FILES: [&str; 5] = [
 enum Outcome {
     /// Copied, with its wall time when it has event files.
     Copied { cost: bool },
-    /// Not finished (or not started): left where it is.
+    /// Started but not finished: left where it is.
     Unfinished,
+    /// No run directory here.
+    Absent,
 }
 
 /// Runs `cargo xtask collect`.
@@ -67,6 +69,7 @@ pub fn run(root: &Path, args: &CollectArgs) -> Result<()> {
                         to.display()
                     ),
                     Outcome::Unfinished => println!("unfinished {}", from.display()),
+                    Outcome::Absent => println!("absent    {}", from.display()),
                 }
             }
         }
@@ -84,6 +87,9 @@ fn same_dir(a: &Path, b: &Path) -> bool {
 
 /// Copies the run in `from` to `to` if its evaluations reach `env_steps`.
 fn collect_run(from: &Path, to: &Path, env_steps: u64) -> Result<Outcome> {
+    if !from.is_dir() {
+        return Ok(Outcome::Absent);
+    }
     if evaluated_to(&from.join("eval.csv")).is_none_or(|s| s < env_steps) {
         return Ok(Outcome::Unfinished);
     }
@@ -113,9 +119,10 @@ mod tests {
     use crate::run_cost::{RunCost, event_record};
 
     /// A finished run's files and wall time reach the results tree, where the report's
-    /// reader finds the same cost; an unfinished run stays behind.
+    /// reader finds the same cost; an unfinished run stays behind, a missing one is named
+    /// as such.
     #[test]
-    fn a_finished_run_is_copied_with_its_wall_time_and_an_unfinished_one_is_not() {
+    fn a_finished_run_is_copied_with_its_wall_time_and_an_unfinished_or_absent_one_is_not() {
         let base = std::env::temp_dir().join(format!("xtask-collect-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&base);
         let (done, part) = (base.join("runs/a/t/seed-1"), base.join("runs/a/t/seed-2"));
@@ -140,6 +147,8 @@ mod tests {
         let left = collect_run(&part, &out.join("a/t/seed-2"), 2000).unwrap();
         assert_eq!(left, Outcome::Unfinished);
         assert!(!out.join("a/t/seed-2").exists());
+        let none = collect_run(&base.join("runs/a/t/seed-3"), &out.join("a/t/seed-3"), 2000);
+        assert_eq!(none.unwrap(), Outcome::Absent);
 
         let kept = out.join("a/t/seed-1");
         for name in ["config.toml", "eval.csv", "train.csv", COST_FILE] {
