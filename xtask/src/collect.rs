@@ -4,7 +4,7 @@
 //! runs themselves: each run's text files, and its wall time from the event files as
 //! `cost.toml`.
 
-use crate::experiment::{Experiment, evaluated_to};
+use crate::experiment::{Experiment, evaluated_to, run_dir};
 use crate::run_cost::{COST_FILE, event_wall_time};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -45,9 +45,6 @@ enum Outcome {
 /// Runs `cargo xtask collect`.
 pub fn run(root: &Path, args: &CollectArgs) -> Result<()> {
     let experiment = Experiment::of_runs(root, &args.exp_dir, args.experiment.as_deref())?;
-    if !args.exp_dir.is_dir() {
-        bail!("{}: not a directory of runs", args.exp_dir.display());
-    }
     if same_dir(&args.exp_dir, &args.out) {
         bail!(
             "--out {}: the run directory itself; name a results tree elsewhere",
@@ -56,12 +53,9 @@ pub fn run(root: &Path, args: &CollectArgs) -> Result<()> {
     }
     for variant in &experiment.variants {
         for task in &experiment.tasks {
-            for seed in &experiment.seeds {
-                let relative = Path::new(&variant.name)
-                    .join(task)
-                    .join(format!("seed-{seed}"));
-                let from = args.exp_dir.join(&relative);
-                let to = args.out.join(&relative);
+            for &seed in &experiment.seeds {
+                let from = run_dir(&args.exp_dir, &variant.name, task, seed);
+                let to = run_dir(&args.out, &variant.name, task, seed);
                 match collect_run(&from, &to, experiment.env_steps)? {
                     Outcome::Copied { cost: true } => println!("copied    {}", to.display()),
                     Outcome::Copied { cost: false } => println!(

@@ -93,7 +93,7 @@ impl Experiment {
     }
 
     /// The experiment whose runs are in `exp_dir` (`RUNS/EXP`): `name` (a name or file)
-    /// or, without one, the directory's name.
+    /// or, without one, the directory's name; an error where `exp_dir` is not a directory.
     pub fn of_runs(root: &Path, exp_dir: &Path, name: Option<&str>) -> Result<Self> {
         let name = match name {
             Some(name) => name.to_string(),
@@ -108,7 +108,11 @@ impl Experiment {
                 })?
                 .to_string(),
         };
-        Self::load(&Self::resolve(root, &name))
+        let experiment = Self::load(&Self::resolve(root, &name))?;
+        if !exp_dir.is_dir() {
+            bail!("{}: not a directory of runs", exp_dir.display());
+        }
+        Ok(experiment)
     }
 
     /// Reads and checks an experiment file; errors name the file and the field.
@@ -339,11 +343,7 @@ impl Experiment {
         for variant in &self.variants {
             for task in &self.tasks {
                 for &seed in &self.seeds {
-                    let dir = runs_root
-                        .join(&self.name)
-                        .join(&variant.name)
-                        .join(task)
-                        .join(format!("seed-{seed}"));
+                    let dir = run_dir(&runs_root.join(&self.name), &variant.name, task, seed);
                     let mut args = vec![
                         "--task".to_string(),
                         task.clone(),
@@ -426,6 +426,15 @@ impl Run {
             only(&now, &was).join(" ")
         ))
     }
+}
+
+/// A run's directory under its experiment's directory `exp_dir` (`RUNS/EXP`), as `sweep`
+/// lays it out: `VARIANT/TASK/seed-N`.
+pub fn run_dir(exp_dir: &Path, variant: &str, task: &str, seed: u64) -> PathBuf {
+    exp_dir
+        .join(variant)
+        .join(task)
+        .join(format!("seed-{seed}"))
 }
 
 /// The last env step that the `eval.csv` at `path` logs an evaluation at (`None` without

@@ -5,7 +5,7 @@
 //! code versions. A run short of a reporting point is shown as such, never dropped.
 
 use crate::aggregates;
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, run_dir};
 use crate::fonts;
 use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, modes, read_eval_rows, write_png};
 use crate::run_cost::{RunCost, hours_minutes, median};
@@ -433,9 +433,6 @@ fn draw_png(curves: &[Curve], title: &str, x_max: u64, path: &Path) -> Result<()
 /// Runs `cargo xtask report`.
 pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
     let experiment = Experiment::of_runs(root, &args.exp_dir, args.experiment.as_deref())?;
-    if !args.exp_dir.is_dir() {
-        bail!("{}: not a directory of runs", args.exp_dir.display());
-    }
     let out = args.out.clone().unwrap_or_else(|| args.exp_dir.clone());
     std::fs::create_dir_all(&out).with_context(|| format!("{}", out.display()))?;
     fonts::register(args.font.as_deref())?;
@@ -443,11 +440,7 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
     for v in &experiment.variants {
         for task in &experiment.tasks {
             for &seed in &experiment.seeds {
-                let dir = args
-                    .exp_dir
-                    .join(&v.name)
-                    .join(task)
-                    .join(format!("seed-{seed}"));
+                let dir = run_dir(&args.exp_dir, &v.name, task, seed);
                 runs.push(RunRecord::read(&v.name, task, seed, dir)?);
             }
         }
