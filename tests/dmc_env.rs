@@ -187,3 +187,37 @@ fn state_observations_have_dm_control_sizes() {
         assert_eq!(obs.state().unwrap().len(), dim, "{task}");
     }
 }
+
+/// Test threads, and users' own, create, render and drop pixel envs at the same time:
+/// a thread per task must get the frames one env alone gets while another thread opens
+/// and closes renderers, and the process must not crash (CI once died of SIGSEGV with
+/// several `dmc_parity` renderers in flight).
+#[test]
+fn envs_rendering_in_several_threads_at_once_get_the_frames_of_one_alone() {
+    const ROUNDS: usize = 4;
+    const STEPS: usize = 3;
+    const OPENED_AND_CLOSED: usize = 30;
+    let frames = |task: &str| {
+        let mut env = DmcEnv::new(&DmcConfig::pixels(task)).unwrap();
+        rollout(&mut env, 5, STEPS).0
+    };
+    let tasks = simoun_envs::dmc::TASKS.map(|t| t.name);
+    let alone: Vec<Vec<u8>> = tasks.iter().copied().map(frames).collect();
+    std::thread::scope(|scope| {
+        for (task, want) in tasks.iter().zip(&alone) {
+            scope.spawn(move || {
+                for round in 0..ROUNDS {
+                    assert!(
+                        frames(task) == *want,
+                        "{task}, round {round}: frames differ from one env alone"
+                    );
+                }
+            });
+        }
+        scope.spawn(|| {
+            for _ in 0..OPENED_AND_CLOSED {
+                drop(DmcEnv::new(&DmcConfig::pixels("walker-walk")).unwrap());
+            }
+        });
+    });
+}

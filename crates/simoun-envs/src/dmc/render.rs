@@ -4,6 +4,22 @@ use super::Physics;
 use crate::{EnvError, Pixels};
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
+use std::mem::ManuallyDrop;
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+/// Serialises every OpenGL call of the process's cameras: contexts made, frames drawn,
+/// textures uploaded, contexts freed. GL drivers differ in how independent contexts on
+/// several threads are (Mesa's llvmpipe, the headless EGL device of CPU machines, shares
+/// one rasteriser among them), and a test process once died of SIGSEGV with renderers
+/// of several threads in flight. One render at a time still uses all of llvmpipe's
+/// rasteriser threads, and a training process renders from one thread anyway.
+static GL: Mutex<()> = Mutex::new(());
+
+/// Holds [`GL`]; a panic in another camera's GL call leaves no state to protect, so a
+/// poisoned lock is taken as it is.
+fn gl_lock() -> MutexGuard<'static, ()> {
+    GL.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 /// How frames are rendered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -21,7 +37,8 @@ pub enum RenderQuality {
 /// An offscreen renderer for one camera, producing `render_size` square images center
 /// cropped to `crop_size`, channel-first.
 pub struct Camera {
-    renderer: MjRenderer,
+    /// Dropped by hand, under [`GL`].
+    renderer: ManuallyDrop<MjRenderer>,
     render_size: usize,
     crop_size: usize,
 }
@@ -56,6 +73,7 @@ impl Camera {
             model.vis_mut().quality.shadowsize = 0;
             model.vis_mut().quality.offsamples = 0;
         }
+        let gl = gl_lock();
         let renderer = MjRenderer::builder()
             .width(render_size as u32)
             .height(render_size as u32)
@@ -64,8 +82,9 @@ impl Camera {
             .map_err(|e| EnvError::Rendering {
                 reason: format!("{e:?}"),
             })?;
+        drop(gl);
         Ok(Self {
-            renderer,
+            renderer: ManuallyDrop::new(renderer),
             render_size,
             crop_size,
         })
@@ -76,6 +95,7 @@ impl Camera {
         let map = |e: mujoco_rs::renderer::RendererError| EnvError::Rendering {
             reason: format!("{e:?}"),
         };
+        let _gl = gl_lock();
         self.renderer.sync_data(physics.data_mut()).map_err(map)?;
         self.renderer.render().map_err(map)?;
         Ok(self
@@ -90,6 +110,7 @@ impl Camera {
     /// Uploads the textures of `model` (same layout as the task's, other colours) so that
     /// later frames show them.
     pub fn upload_textures(&self, model: &MjModel) -> Result<(), EnvError> {
+        let _gl = gl_lock();
         self.renderer
             .update_textures_from(model)
             .map_err(|e| EnvError::Rendering {
@@ -101,6 +122,15 @@ impl Camera {
     pub fn render(&mut self, physics: &mut Physics) -> Result<Pixels, EnvError> {
         let full = self.render_full(physics)?;
         Ok(crop_to_chw(&full, self.render_size, self.crop_size))
+    }
+}
+
+/// Frees the GL context under [`GL`], like every other GL call.
+impl Drop for Camera {
+    fn drop(&mut self) {
+        let _gl = gl_lock();
+        // SAFETY: `renderer` is dropped once, here, and never used after.
+        unsafe { ManuallyDrop::drop(&mut self.renderer) }
     }
 }
 
