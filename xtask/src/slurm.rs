@@ -354,7 +354,7 @@ mod one_node {
             );
             return;
         }
-        let _cluster = Cluster(script, base.join("cluster"));
+        let cluster = Cluster(script, base.join("cluster"));
         // SAFETY (env): SLURM_CONF is read by this test's Slurm commands only.
         unsafe { std::env::set_var("SLURM_CONF", base.join("cluster/slurm.conf")) };
 
@@ -491,6 +491,8 @@ mod one_node {
              env step {cut}, requeued and resumed; task 0's eval.csv equals the local run's, \
              task 1's up to the cut"
         );
+        // Stopped before its state directory, which holds the daemons' pid files, goes.
+        drop(cluster);
         let _ = std::fs::remove_dir_all(&base);
     }
 }
