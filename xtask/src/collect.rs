@@ -51,21 +51,17 @@ pub fn run(root: &Path, args: &CollectArgs) -> Result<()> {
             args.out.display()
         );
     }
-    for variant in &experiment.variants {
-        for task in &experiment.tasks {
-            for &seed in &experiment.seeds {
-                let from = run_dir(&args.exp_dir, &variant.name, task, seed);
-                let to = run_dir(&args.out, &variant.name, task, seed);
-                match collect_run(&from, &to, experiment.env_steps)? {
-                    Outcome::Copied { cost: true } => println!("copied    {}", to.display()),
-                    Outcome::Copied { cost: false } => println!(
-                        "copied    {} (no event files: no {COST_FILE})",
-                        to.display()
-                    ),
-                    Outcome::Unfinished => println!("unfinished {}", from.display()),
-                    Outcome::Absent => println!("absent    {}", from.display()),
-                }
-            }
+    for (variant, task, seed) in experiment.run_keys() {
+        let from = run_dir(&args.exp_dir, &variant.name, task, seed);
+        let to = run_dir(&args.out, &variant.name, task, seed);
+        match collect_run(&from, &to, experiment.env_steps)? {
+            Outcome::Copied { cost: true } => println!("copied    {}", to.display()),
+            Outcome::Copied { cost: false } => println!(
+                "copied    {} (no event files: no {COST_FILE})",
+                to.display()
+            ),
+            Outcome::Unfinished => println!("unfinished {}", from.display()),
+            Outcome::Absent => println!("absent    {}", from.display()),
         }
     }
     Ok(())

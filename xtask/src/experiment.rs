@@ -337,54 +337,63 @@ impl Experiment {
         })
     }
 
-    /// Every run, variant by variant, task by task, seed by seed, under `runs_root`.
+    /// Each run's variant, task and seed, variant by variant, task by task, seed by seed:
+    /// the order in which sweeps start runs and reports and collections list them.
+    pub fn run_keys(&self) -> impl Iterator<Item = (&Variant, &str, u64)> {
+        self.variants.iter().flat_map(move |variant| {
+            self.tasks.iter().flat_map(move |task| {
+                self.seeds
+                    .iter()
+                    .map(move |&seed| (variant, task.as_str(), seed))
+            })
+        })
+    }
+
+    /// Every run, in the order of [`Experiment::run_keys`], under `runs_root`.
     pub fn runs(&self, runs_root: &Path) -> Vec<Run> {
+        let exp_dir = runs_root.join(&self.name);
         let mut runs = Vec::new();
-        for variant in &self.variants {
-            for task in &self.tasks {
-                for &seed in &self.seeds {
-                    let dir = run_dir(&runs_root.join(&self.name), &variant.name, task, seed);
-                    let mut args = vec![
-                        "--task".to_string(),
-                        task.clone(),
-                        "--observation".to_string(),
-                        self.observation.clone(),
-                        "--seed".to_string(),
-                        seed.to_string(),
-                        "--run-dir".to_string(),
-                        dir.display().to_string(),
-                    ];
-                    if let Some(agent) = &variant.agent {
-                        args.push("--agent".to_string());
-                        args.push(agent.clone());
-                    }
-                    let mut set = vec![format!("total_env_steps={}", self.env_steps)];
-                    if let Some(every) = self.eval_every {
-                        set.push(format!("eval_every={every}"));
-                    }
-                    set.extend(self.set.iter().cloned());
-                    set.extend(variant.set.iter().cloned());
-                    set.extend(
-                        variant
-                            .task_set
-                            .iter()
-                            .filter(|(t, _)| t == task)
-                            .flat_map(|(_, s)| s.iter().cloned()),
-                    );
-                    for s in set {
-                        args.push("--set".to_string());
-                        args.push(s);
-                    }
-                    runs.push(Run {
-                        variant: variant.name.clone(),
-                        task: task.clone(),
-                        seed,
-                        dir,
-                        train_args: args,
-                        env_steps: self.env_steps,
-                    });
-                }
+        for (variant, task, seed) in self.run_keys() {
+            let dir = run_dir(&exp_dir, &variant.name, task, seed);
+            let mut args = vec![
+                "--task".to_string(),
+                task.to_string(),
+                "--observation".to_string(),
+                self.observation.clone(),
+                "--seed".to_string(),
+                seed.to_string(),
+                "--run-dir".to_string(),
+                dir.display().to_string(),
+            ];
+            if let Some(agent) = &variant.agent {
+                args.push("--agent".to_string());
+                args.push(agent.clone());
             }
+            let mut set = vec![format!("total_env_steps={}", self.env_steps)];
+            if let Some(every) = self.eval_every {
+                set.push(format!("eval_every={every}"));
+            }
+            set.extend(self.set.iter().cloned());
+            set.extend(variant.set.iter().cloned());
+            set.extend(
+                variant
+                    .task_set
+                    .iter()
+                    .filter(|(t, _)| t == task)
+                    .flat_map(|(_, s)| s.iter().cloned()),
+            );
+            for s in set {
+                args.push("--set".to_string());
+                args.push(s);
+            }
+            runs.push(Run {
+                variant: variant.name.clone(),
+                task: task.to_string(),
+                seed,
+                dir,
+                train_args: args,
+                env_steps: self.env_steps,
+            });
         }
         runs
     }

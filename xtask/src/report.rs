@@ -437,13 +437,9 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("{}", out.display()))?;
     fonts::register(args.font.as_deref())?;
     let mut runs = Vec::new();
-    for v in &experiment.variants {
-        for task in &experiment.tasks {
-            for &seed in &experiment.seeds {
-                let dir = run_dir(&args.exp_dir, &v.name, task, seed);
-                runs.push(RunRecord::read(&v.name, task, seed, dir)?);
-            }
-        }
+    for (v, task, seed) in experiment.run_keys() {
+        let dir = run_dir(&args.exp_dir, &v.name, task, seed);
+        runs.push(RunRecord::read(&v.name, task, seed, dir)?);
     }
     let paper = match &experiment.paper {
         Some(p) => Some(read_paper(
