@@ -2,9 +2,10 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::nn::{LayerNorm, Linear};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use simoun_nn::init::{default_linear, layer_norm};
 
 /// Builds a [`LatentModel`].
 #[derive(Config, Debug)]
@@ -19,12 +20,14 @@ pub struct LatentModelConfig {
 }
 
 impl LatentModelConfig {
-    /// The model.
+    /// The model (burn's default initialisation, its parameters made at once, so that
+    /// they keep their identity, and their Adam state, through a snapshot restored into a
+    /// fresh agent).
     pub fn init(&self, device: &Device) -> LatentModel {
         LatentModel {
-            fc1: LinearConfig::new(self.d_input, self.d_hidden).init(device),
-            norm: LayerNormConfig::new(self.d_hidden).init(device),
-            fc2: LinearConfig::new(self.d_hidden, self.d_output).init(device),
+            fc1: default_linear(self.d_input, self.d_hidden, device),
+            norm: layer_norm(self.d_hidden, device),
+            fc2: default_linear(self.d_hidden, self.d_output, device),
         }
     }
 }

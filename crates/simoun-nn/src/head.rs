@@ -3,7 +3,7 @@
 use crate::init;
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::{LayerNorm, LayerNormConfig, Linear};
+use burn::nn::{LayerNorm, Linear};
 use burn::tensor::{Device, Tensor};
 use simoun_kernels::dense::dense;
 
@@ -25,7 +25,7 @@ impl FeatureHeadConfig {
     pub fn init(&self, device: &Device) -> FeatureHead {
         FeatureHead {
             fc: init::linear(self.d_input, self.d_feature, device),
-            norm: LayerNormConfig::new(self.d_feature).init(device),
+            norm: init::layer_norm(self.d_feature, device),
             tanh: self.tanh,
         }
     }
@@ -41,6 +41,16 @@ pub struct FeatureHead {
 }
 
 impl FeatureHead {
+    /// A fresh head of the same shape (input size, feature size, tanh), initialised anew:
+    /// DrQ's actor has such a head of its own on the critic's conv maps.
+    pub fn fresh_like(&self, device: &Device) -> FeatureHead {
+        let [d_input, d_feature] = self.fc.weight.val().dims();
+        FeatureHeadConfig::new(d_input)
+            .with_d_feature(d_feature)
+            .with_tanh(self.tanh)
+            .init(device)
+    }
+
     /// The feature vector of a feature map.
     pub fn forward(&self, map: Tensor<4>) -> Tensor<2> {
         let flat = map.flatten::<2>(1, 3);

@@ -7,7 +7,7 @@
 
 use crate::valid_conv::ValidConv2d;
 use burn::module::Param;
-use burn::nn::{Linear, LinearConfig};
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 
 /// The ReLU gain `sqrt(2)` used for conv layers followed by ReLU.
@@ -133,6 +133,17 @@ pub fn default_linear(d_input: usize, d_output: usize, device: &Device) -> Linea
         device,
     )));
     layer
+}
+
+/// A layer norm over `d` features (gain 1, bias 0), its parameters made at once. burn
+/// makes them lazily, and every clone of a lazy parameter shares its pending state: the
+/// momentum copy that `clone().no_grad()` makes of an encoder then marked the online
+/// copy's gain and bias as untrainable too, and they stayed at 1 and 0 (issue 41).
+pub fn layer_norm(d: usize, device: &Device) -> LayerNorm {
+    let mut norm = LayerNormConfig::new(d).init(device);
+    norm.gamma = Param::from_tensor(Tensor::ones([d], device));
+    norm.beta = Some(Param::from_tensor(Tensor::zeros([d], device)));
+    norm
 }
 
 #[cfg(test)]
