@@ -3,6 +3,7 @@
 
 use crate::dual_path::{DualPathEncoder, EncoderOutput};
 use crate::early_fusion::EarlyFusionEncoder;
+use crate::head::FeatureHead;
 use crate::single_path::{SinglePathEncoder, SinglePathInput};
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -72,6 +73,36 @@ impl PixelEncoder {
             Self::DualPath(e) => e.forward(obs),
             Self::SinglePath(e) => single_output(e.forward(obs)),
             Self::EarlyFusion(e) => single_output(e.forward(obs)),
+        }
+    }
+
+    /// [`Self::forward`] and the conv map a single path's head reads (`[B, maps * C, h, w]`),
+    /// from one trunk pass: a second head on that map (DrQ's actor's) reads it. `None`
+    /// for the two-stream encoders, whose state is no single head's.
+    pub fn forward_with_head_input(&self, obs: Tensor<5>) -> Option<(EncoderOutput, Tensor<4>)> {
+        match self {
+            Self::SinglePath(e) => {
+                let map = e.head_input(obs);
+                Some((single_output(e.head().forward(map.clone())), map))
+            }
+            Self::DualPath(_) | Self::EarlyFusion(_) => None,
+        }
+    }
+
+    /// The conv map a single path's head reads, without the head (see
+    /// [`Self::forward_with_head_input`]); `None` for the two-stream encoders.
+    pub fn head_input(&self, obs: Tensor<5>) -> Option<Tensor<4>> {
+        match self {
+            Self::SinglePath(e) => Some(e.head_input(obs)),
+            Self::DualPath(_) | Self::EarlyFusion(_) => None,
+        }
+    }
+
+    /// The single path's head (`None` for the two-stream encoders).
+    pub fn feature_head(&self) -> Option<&FeatureHead> {
+        match self {
+            Self::SinglePath(e) => Some(e.head()),
+            Self::DualPath(_) | Self::EarlyFusion(_) => None,
         }
     }
 

@@ -176,6 +176,11 @@ impl SinglePathEncoder {
         }
     }
 
+    /// The head on [`Self::head_input`]'s map.
+    pub fn head(&self) -> &FeatureHead {
+        &self.head
+    }
+
     /// How the frames are read.
     pub fn input(&self) -> SinglePathInput {
         self.input

@@ -39,6 +39,21 @@ pub enum ActorState {
     BeforeCriticStep,
 }
 
+/// Which features the actor reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorHead {
+    /// The critic's state (its encoder's head), detached: CURL's and SAC-AE's code, and
+    /// Simoun's (the paper feeds one state to the actor and the critic).
+    #[default]
+    Critic,
+    /// A FC + LayerNorm (+ tanh) head of the actor's own on the critic encoder's detached
+    /// conv map, trained by the actor's loss alone: DrQ's code (`drq.py`: the actor's
+    /// encoder ties its convs to the critic's, `detach_encoder=True`). Single-path
+    /// encoders only.
+    Own,
+}
+
 /// SVEA's weights (Hansen et al. 2021): `alpha` on the Q loss of the (shifted) frames,
 /// `beta` on that of their strongly augmented copy, one pass over the mixed batch.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -230,6 +245,24 @@ pub struct AgentConfig {
     /// step updated (CURL, DrQ) or `before-critic-step`.
     #[serde(default)]
     pub actor_state: ActorState,
+    /// The features the actor reads: `critic` (the critic's state, detached) or `own`
+    /// (DrQ: a head of its own on the critic's detached conv map).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub actor_head: ActorHead,
+    /// Every this many updates, Eq. 4's map on a few of the batch's states against the
+    /// uniform map (`train.csv`'s `structure_entropy`, `structure_peak`); 0: never.
+    #[serde(
+        default = "default_structure_diagnostics_every",
+        skip_serializing_if = "is_default_structure_diagnostics_every"
+    )]
+    pub structure_diagnostics_every: u64,
+    /// Every this many updates, the gradient norm each loss puts on the encoder
+    /// (`train.csv`'s `grad_norm_*`: one backward pass per loss); 0: never.
+    #[serde(
+        default = "default_gradient_diagnostics_every",
+        skip_serializing_if = "is_default_gradient_diagnostics_every"
+    )]
+    pub gradient_diagnostics_every: u64,
     /// Augmentation of L_con's views.
     pub augmentation: Augmentation,
     /// Augmentation of the frames the RL losses see: `none` (Simoun: clean frames),
@@ -291,6 +324,9 @@ impl AgentConfig {
             contrastive_similarity: default_similarity(),
             contrastive_pairing: ContrastivePairing::CleanAnchor,
             actor_state: ActorState::ReEncoded,
+            actor_head: ActorHead::Critic,
+            structure_diagnostics_every: default_structure_diagnostics_every(),
+            gradient_diagnostics_every: default_gradient_diagnostics_every(),
             augmentation: Augmentation::Conv,
             rl_augmentation: RlAugmentation::None,
             target_augmentations: 1,
@@ -339,6 +375,22 @@ fn is_one(n: &usize) -> bool {
 
 fn default_transition_target() -> TransitionTarget {
     TransitionTarget::Momentum
+}
+
+fn default_structure_diagnostics_every() -> u64 {
+    100
+}
+
+fn is_default_structure_diagnostics_every(v: &u64) -> bool {
+    *v == default_structure_diagnostics_every()
+}
+
+fn default_gradient_diagnostics_every() -> u64 {
+    1000
+}
+
+fn is_default_gradient_diagnostics_every(v: &u64) -> bool {
+    *v == default_gradient_diagnostics_every()
 }
 
 fn default_similarity() -> Similarity {
@@ -454,6 +506,24 @@ impl AgentConfig {
             );
         }
         self.validate_augmentations()?;
+        if self.actor_head == ActorHead::Own {
+            let single_path = self
+                .encoder
+                .as_ref()
+                .is_some_and(|e| e.architecture.single_path_input().is_some());
+            if !single_path {
+                return err(
+                    "actor_head",
+                    "`own` puts a head on a single-path encoder's conv map (DrQ's actor);                      this agent has no single-path encoder, so use `critic`",
+                );
+            }
+            if self.actor_state != ActorState::ReEncoded {
+                return err(
+                    "actor_head",
+                    "`own` reads the conv map encoded after the critic's step; set                      actor_state = \"re-encoded\" or actor_head = \"critic\"",
+                );
+            }
+        }
         if let Some(e) = &self.encoder {
             self.validate_architecture(e)?;
             if e.frames > 8 || (e.architecture == EncoderArchitecture::DualPath && e.frames < 2) {

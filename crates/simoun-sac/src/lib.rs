@@ -16,7 +16,7 @@ pub use agent::{
     device_reads,
 };
 pub use config::{
-    ActorState, AgentConfig, ConfigError, EncoderSettings, LossSwitches, RlAugmentation,
+    ActorHead, ActorState, AgentConfig, ConfigError, EncoderSettings, LossSwitches, RlAugmentation,
     SveaWeights,
 };
 pub use soft_update::soft_update;

@@ -959,7 +959,14 @@ fn key_template() -> toml::Value {
         e.interaction_axis = simoun_nn::SoftmaxAxis::Queries;
         e.architecture = simoun_nn::EncoderArchitecture::Stacked;
         e.channels = Some(32);
+        e.motion_input = simoun_nn::MotionInput::OpticalFlow;
+        e.interaction_attention = simoun_nn::AttentionPath::OneMap;
     }
+    // Tables and keys left out of a config while at their defaults.
+    config.optical_flow.poly_n = 7;
+    config.agent.actor_head = simoun_sac::ActorHead::Own;
+    config.agent.structure_diagnostics_every = 7;
+    config.agent.gradient_diagnostics_every = 7;
     config.distraction = DistractionConfig {
         mode: DistractionMode::VideoHard,
         videos: Some(PathBuf::from("videos")),

@@ -45,6 +45,25 @@ impl EpisodeMeans {
         self.logged = logged;
     }
 
+    /// The diagnostics' means, in `train.csv`'s order: the bonus's spread and its
+    /// correlation with the TD error, the policy's entropy, the structure map's entropy
+    /// and peak, and each loss's gradient norm on the encoder (`None` where no update of
+    /// the episode produced one).
+    pub fn diagnostics(&self) -> [Option<f32>; 9] {
+        let l = self.logged;
+        [
+            l.intrinsic_std,
+            l.intrinsic_td_correlation,
+            l.policy_entropy,
+            l.structure_entropy,
+            l.structure_peak,
+            l.gradient_q,
+            l.gradient_transition,
+            l.gradient_contrastive,
+            l.gradient_reward,
+        ]
+    }
+
     /// The means: `critic, actor, transition, contrastive, reward, alpha, beta,
     /// intrinsic` (`None` for a value no update of the episode produced).
     pub fn means(&self) -> [Option<f32>; FIELDS] {

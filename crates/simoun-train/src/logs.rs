@@ -14,8 +14,23 @@ use std::path::{Path, PathBuf};
 /// updates' mean RL loss, weighted self-predictive loss and new priority.
 pub const SPR_TRAIN_HEADER: &str =
     "env_step,episode,return,length,rl_loss,spr_loss,mean_priority,updates_per_s,skipped_updates";
-/// Header of `train.csv`.
-pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s,skipped_updates";
+/// Header of `train.csv`: the update statistics of [`TRAIN_STAT_TAGS`], the pace, then
+/// the diagnostics of [`TRAIN_DIAGNOSTIC_TAGS`] (added later, so at the end: older logs
+/// widen with empty cells).
+pub const TRAIN_HEADER: &str = "env_step,episode,return,length,critic_loss,actor_loss,transition_loss,contrastive_loss,reward_loss,alpha,beta,intrinsic_reward,updates_per_s,skipped_updates,intrinsic_std,intrinsic_td_corr,policy_entropy,structure_entropy,structure_peak,grad_norm_q,grad_norm_tran,grad_norm_con,grad_norm_re";
+/// TensorBoard tags of `train.csv`'s diagnostics (its last nine columns, the order of
+/// `EpisodeMeans::diagnostics`): whether each mechanism works (docs/commands.md).
+pub const TRAIN_DIAGNOSTIC_TAGS: [&str; 9] = [
+    "train/intrinsic_std",
+    "train/intrinsic_td_corr",
+    "train/policy_entropy",
+    "train/structure_entropy",
+    "train/structure_peak",
+    "train/grad_norm_q",
+    "train/grad_norm_tran",
+    "train/grad_norm_con",
+    "train/grad_norm_re",
+];
 /// TensorBoard tags of `train.csv`'s update statistics (its columns 5-12, the order of
 /// `EpisodeMeans::means`).
 pub const TRAIN_STAT_TAGS: [&str; 8] = [
@@ -334,6 +349,9 @@ mod tests {
     fn tensorboard_tags_name_the_csv_columns() {
         let columns: Vec<&str> = TRAIN_HEADER.split(',').skip(4).take(8).collect();
         let tags: Vec<&str> = TRAIN_STAT_TAGS.iter().map(|t| &t[6..]).collect();
+        assert_eq!(columns, tags);
+        let columns: Vec<&str> = TRAIN_HEADER.split(',').skip(14).collect();
+        let tags: Vec<&str> = TRAIN_DIAGNOSTIC_TAGS.iter().map(|t| &t[6..]).collect();
         assert_eq!(columns, tags);
     }
 }

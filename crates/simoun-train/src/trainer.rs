@@ -6,8 +6,8 @@ use crate::episode_means::EpisodeMeans;
 use crate::eval_setting::EvalSetting;
 use crate::evaluation::{evaluation_seed, obs_tensor, run_episodes, training_seed};
 use crate::logs::{
-    CsvLog, EVAL_HEADER, EVAL_LATE_MEASURES, EVAL_MEASURES, KeepRows, TRAIN_HEADER,
-    TRAIN_STAT_TAGS, cell,
+    CsvLog, EVAL_HEADER, EVAL_LATE_MEASURES, EVAL_MEASURES, KeepRows, TRAIN_DIAGNOSTIC_TAGS,
+    TRAIN_HEADER, TRAIN_STAT_TAGS, cell,
 };
 use crate::progress::Progress;
 use crate::rng::{SPLITMIX_STEP, TrainRng, splitmix64_mix};
@@ -689,12 +689,19 @@ impl Trainer {
             row.extend(means.means().map(cell));
             row.push(format!("{updates_per_s:.3}"));
             row.push(skipped.to_string());
+            row.extend(means.diagnostics().map(cell));
             self.train_log.row(&row)?;
             let mut scalars = vec![("train/episode_return", ret as f32)];
             scalars.extend(
                 TRAIN_STAT_TAGS
                     .iter()
                     .zip(means.means())
+                    .filter_map(|(&tag, v)| v.map(|v| (tag, v))),
+            );
+            scalars.extend(
+                TRAIN_DIAGNOSTIC_TAGS
+                    .iter()
+                    .zip(means.diagnostics())
                     .filter_map(|(&tag, v)| v.map(|v| (tag, v))),
             );
             scalars.push(("train/updates_per_s", updates_per_s as f32));

@@ -49,6 +49,8 @@ fn every_agent_preset_trains_a_few_updates() {
             "eval_episodes=1".into(),
             "checkpoint_every=400".into(),
             "eval_video=false".into(),
+            "agent.structure_diagnostics_every=5".into(),
+            "agent.gradient_diagnostics_every=10".into(),
         ];
         let sets_str: Vec<&str> = sets.iter().map(String::as_str).collect();
         let out = common::pixel_run(&dir, &sets_str)
@@ -90,6 +92,29 @@ fn every_agent_preset_trains_a_few_updates() {
             agent == "simoun" || agent == "late-fusion",
             "{agent}: only the dual paths have Simoun's curiosity"
         );
+        // The diagnostics (issue 41): each column filled where its mechanism exists, in
+        // some row (the structure map every 5 updates, the gradients every 10).
+        let filled_somewhere = |name: &str| {
+            let at = header.iter().position(|h| *h == name).unwrap();
+            train.lines().skip(1).any(|l| {
+                let cell = l.split(',').nth(at).unwrap();
+                !cell.is_empty() && cell.parse::<f32>().unwrap().is_finite()
+            })
+        };
+        let curious = agent == "simoun" || agent == "late-fusion";
+        for (name, on) in [
+            ("policy_entropy", true),
+            ("intrinsic_std", curious),
+            ("intrinsic_td_corr", curious),
+            ("structure_entropy", agent == "simoun"),
+            ("structure_peak", agent == "simoun"),
+            ("grad_norm_q", true),
+            ("grad_norm_tran", filled[0]),
+            ("grad_norm_con", filled[1]),
+            ("grad_norm_re", filled[2]),
+        ] {
+            assert_eq!(filled_somewhere(name), on, "{agent}: {name}");
+        }
         let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
         assert!(
             eval.lines().any(|l| l.starts_with("400,")),

@@ -14,7 +14,7 @@ use simoun_replay::Batch;
 static DEVICE_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Holds burn's process-wide device RNG: these tests reseed it and replay its draws.
-fn rng_turn() -> std::sync::MutexGuard<'static, ()> {
+pub(super) fn rng_turn() -> std::sync::MutexGuard<'static, ()> {
     DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner())
 }
 
@@ -161,7 +161,7 @@ fn svea_mixed_batch_loss_is_the_weighted_sum_of_both_views() {
     };
     let direct =
         direct_view(batch.obs.clone()).mul_scalar(0.3) + direct_view(strong).mul_scalar(0.7);
-    let (m, d) = (mixed.into_scalar::<f32>(), direct.into_scalar::<f32>());
+    let (m, d) = (mixed.loss.into_scalar::<f32>(), direct.into_scalar::<f32>());
     assert!((m - d).abs() < 1e-4 * d.abs().max(1.0), "{m} vs {d}");
 }
 
@@ -216,4 +216,131 @@ fn curl_crops_for_training_and_centers_for_acting() {
         max_abs_diff(t.obs_query, t.obs_key) > 0.0,
         "query and key crops differ"
     );
+}
+
+/// The parameters of a module, flattened in visiting order.
+fn flat_params<M: Module>(m: &M) -> Vec<f32> {
+    struct Collect(Vec<f32>);
+    impl burn::module::ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+            self.0.extend(super::device_reads::read_floats(p.val()));
+        }
+    }
+    let mut c = Collect(Vec::new());
+    m.visit(&mut c);
+    c.0
+}
+
+/// DrQ's actor (`actor_head = "own"`): a head of its own on the critic encoder's conv map,
+/// which the actor's loss trains and the critic's step leaves alone, while the actor's
+/// loss leaves the critic's encoder alone; the actor acts on that head, not on the
+/// critic's state; and a snapshot carries the head and its optimizer.
+#[test]
+fn drq_actor_reads_a_head_of_its_own_on_the_critics_conv_map() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut config = baseline(RlAugmentation::Shift, 2, 24);
+    config.actor_head = crate::config::ActorHead::Own;
+    config.actor_update_every = 2;
+    let mut agent = Agent::new(config.clone(), 0, 2, &device, 3).unwrap();
+    let batch = random_batch(4, 24, 4);
+    let obs = agent.obs_tensor_pixels(&batch.obs, [4, 3, 3, 24, 24]);
+    let own = |a: &Agent| flat_params(a.actor_features.as_ref().expect("an own head"));
+    let encoder = |a: &Agent| flat_params(a.encoder().expect("a pixel encoder"));
+    // Its input is the own head on the conv map, not the critic's state.
+    let critic_state = agent
+        .encode(obs.clone(), super::latents::Encoder::OnlineUntracked)
+        .state;
+    let actor_state = agent.actor_input(obs.clone(), false);
+    assert!(max_abs_diff(critic_state, actor_state.clone()) > 1e-3);
+    let e = agent.encoder().unwrap();
+    let head = agent.actor_features.as_ref().unwrap();
+    let direct = head.forward(e.head_input(obs.clone()).unwrap());
+    assert!(max_abs_diff(actor_state, direct) < 1e-6);
+    // Update 0 steps the critic side and the actor; update 1 the critic side alone.
+    let (own_0, encoder_0) = (own(&agent), encoder(&agent));
+    let t = agent.pixel_batch(&batch, [24, 24]);
+    agent.update(&t, 0).expect("finite losses");
+    let own_1 = own(&agent);
+    assert!(own_1 != own_0, "the actor's loss trains its head");
+    let t = agent.pixel_batch(&batch, [24, 24]);
+    agent.update(&t, 1).unwrap();
+    assert_eq!(
+        own(&agent),
+        own_1,
+        "the critic's step leaves the actor's head alone"
+    );
+    assert!(encoder(&agent) != encoder_0);
+    // The actor's step leaves the critic's encoder as the critic side alone leaves it.
+    let mut critic_only = config.clone();
+    critic_only.actor_update_every = 1000;
+    let mut twin = Agent::new(config.clone(), 0, 2, &device, 3).unwrap();
+    let mut lone = Agent::new(critic_only, 0, 2, &device, 3).unwrap();
+    for a in [&mut twin, &mut lone] {
+        device.seed(7);
+        let t = a.pixel_batch(&batch, [24, 24]);
+        a.update(&t, 0).unwrap();
+    }
+    assert_eq!(
+        encoder(&twin),
+        encoder(&lone),
+        "L_pi reached the critic's encoder"
+    );
+    // A snapshot restores the head and its Adam moments: both agents then update alike.
+    let snapshot = agent.snapshot().unwrap();
+    assert!(snapshot.modules.iter().any(|(n, _)| n == "actor_features"));
+    let mut restored = Agent::new(config, 0, 2, &device, 11).unwrap();
+    restored.restore(&snapshot).unwrap();
+    assert_eq!(restored.weights_fingerprint(), agent.weights_fingerprint());
+    for a in [&mut agent, &mut restored] {
+        device.seed(5);
+        let t = a.pixel_batch(&batch, [24, 24]);
+        a.update(&t, 2).unwrap();
+    }
+    assert_eq!(own(&restored), own(&agent));
+}
+
+/// `actor_head = "own"` needs a single-path encoder: Simoun's dual path is refused, naming
+/// the key.
+#[test]
+fn an_own_actor_head_on_the_dual_path_is_refused() {
+    let mut config = AgentConfig::simoun_dmc(3, 24);
+    config.actor_head = crate::config::ActorHead::Own;
+    let err = config.validate().unwrap_err();
+    assert_eq!(err.field, "actor_head");
+}
+
+/// Every parameter of the online encoder is trained by the critic side's losses: the
+/// heads' LayerNorm gains and biases had none (burn's lazy parameters shared their
+/// pending state with the momentum copy that `clone().no_grad()` made, issue 41), for
+/// the stacked-frames encoder and Simoun's dual path alike.
+#[test]
+fn every_online_encoder_parameter_gets_a_gradient() {
+    let _turn = rng_turn();
+    let device = Device::flex().autodiff();
+    let mut simoun = AgentConfig::simoun_dmc(3, 24);
+    simoun.hidden_dim = 16;
+    simoun.aux_hidden_dim = 16;
+    for config in [baseline(RlAugmentation::Shift, 2, 24), simoun] {
+        let mut agent = Agent::new(config, 0, 2, &device, 3).unwrap();
+        let t = agent.pixel_batch(&random_batch(4, 24, 4), [24, 24]);
+        let l = agent.latents(&t);
+        let r = agent.rewards(&t, &l, 0);
+        let mut grads = agent.critic_side_losses(&t, &l, r).total().backward();
+        let e = agent.encoders.as_ref().unwrap();
+        let g = burn::optim::GradientsParams::from_module(&mut grads, &e.online);
+        struct Missing<'a>(&'a burn::optim::GradientsParams, Vec<Vec<usize>>, usize);
+        impl burn::module::ModuleVisitor for Missing<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+                self.2 += 1;
+                if self.0.get::<D>(p.id).is_none() {
+                    self.1.push(p.val().dims().to_vec());
+                }
+            }
+        }
+        let mut missing = Missing(&g, Vec::new(), 0);
+        e.online.visit(&mut missing);
+        assert!(missing.2 > 10);
+        assert!(missing.1.is_empty(), "no gradient for {:?}", missing.1);
+    }
 }

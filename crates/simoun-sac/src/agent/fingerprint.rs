@@ -49,6 +49,9 @@ impl Agent {
             PolicyHead::Gaussian(a) => visit(a, &mut hash),
             PolicyHead::Categorical(a) => visit(a, &mut hash),
         }
+        if let Some(head) = &self.actor_features {
+            visit(head, &mut hash);
+        }
         visit(&self.temperature, &mut hash);
         visit(&self.auxiliary, &mut hash);
         if let Some(e) = &self.encoders {

@@ -43,9 +43,10 @@ pub(super) struct Latents {
     /// The momentum encoder on `next_obs`, detached: the critic target's state and
     /// L_tran's momentum target.
     pub(super) next_target: EncoderOutput,
-    /// The online encoder's values on `next_obs`: the policy's next action, and every
-    /// feature of the curiosity.
+    /// The online encoder's values on `next_obs`: every feature of the curiosity.
     pub(super) next_online: EncoderOutput,
+    /// The actor's input at `next_obs`, untracked: the policy's next action.
+    pub(super) next_actor: Tensor<2>,
     /// The per-frame appearance features of `next_obs` (when the curiosity reads them).
     pub(super) next_frames: Vec<Tensor<2>>,
 }
@@ -61,20 +62,34 @@ impl Agent {
             self.auxiliary.curiosity.kind(),
             CuriosityKind::Simoun | CuriosityKind::SimounPredictorR1
         );
-        let (next_online, next_frames) = self.encode_with_frames(
-            batch.next_obs.clone(),
-            Encoder::OnlineUntracked,
-            wants_frames,
-        );
+        let (next_online, next_frames, next_actor) = match (&self.actor_features, &self.encoders) {
+            // One trunk pass gives the critic's head and the actor's own their input.
+            (Some(head), Some(e)) => {
+                let (out, map) = e
+                    .online
+                    .clone()
+                    .no_grad()
+                    .forward_with_head_input(batch.next_obs.clone())
+                    .expect("actor_head = own is validated to have a single-path encoder");
+                let actor = head.clone().no_grad().forward(map);
+                (out, None, actor)
+            }
+            _ => {
+                let (out, frames) = self.encode_with_frames(
+                    batch.next_obs.clone(),
+                    Encoder::OnlineUntracked,
+                    wants_frames,
+                );
+                let actor = out.state.clone().detach();
+                (out, frames, actor)
+            }
+        };
         let extra_next = batch
             .extra_next_obs
             .iter()
             .map(|view| NextStates {
                 target: self.encode(view.clone(), Encoder::Target).state.detach(),
-                online: self
-                    .encode(view.clone(), Encoder::OnlineUntracked)
-                    .state
-                    .detach(),
+                online: self.actor_input(view.clone(), false),
             })
             .collect();
         Latents {
@@ -83,13 +98,37 @@ impl Agent {
             extra_next,
             next_target,
             next_online: detach_output(next_online),
+            next_actor,
             next_frames: next_frames.unwrap_or_default(),
+        }
+    }
+
+    /// What the actor reads at `obs`, detached from the encoder: the critic's state, or
+    /// (`actor_head = "own"`) the actor's own head on the conv map, recorded through that
+    /// head when `train_head` (the actor's step) and untracked otherwise.
+    pub(super) fn actor_input(&self, obs: Tensor<5>, train_head: bool) -> Tensor<2> {
+        match (&self.actor_features, &self.encoders) {
+            (Some(head), Some(e)) => {
+                let map = e
+                    .online
+                    .clone()
+                    .no_grad()
+                    .head_input(obs)
+                    .expect("actor_head = own is validated to have a single-path encoder")
+                    .detach();
+                if train_head {
+                    head.forward(map)
+                } else {
+                    head.clone().no_grad().forward(map)
+                }
+            }
+            _ => self.encode(obs, Encoder::OnlineUntracked).state.detach(),
         }
     }
 
     /// The online encoder on `obs` and on the Q loss's further views, in one recorded
     /// pass over their concatenation when there are any.
-    fn online_views(&self, batch: &BatchTensors) -> (EncoderOutput, Vec<Tensor<2>>) {
+    pub(super) fn online_views(&self, batch: &BatchTensors) -> (EncoderOutput, Vec<Tensor<2>>) {
         let further: Vec<Tensor<5>> = batch
             .extra_obs
             .iter()

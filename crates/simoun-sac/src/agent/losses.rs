@@ -8,7 +8,7 @@ use burn::tensor::Tensor;
 use burn::tensor::module::adaptive_avg_pool2d;
 use simoun_losses::curiosity::CuriosityInputs;
 use simoun_losses::{ContrastivePairing, CuriosityKind, FICM_SIDE, TransitionTarget, mse};
-use simoun_nn::rgb_planes;
+use simoun_nn::{EncoderOutput, rgb_planes};
 
 /// `L_Q` and the auxiliary losses of one update: the part of Eq. 14 that one backward pass
 /// trains (critic, encoder, auxiliary models); `L_pi` is stepped apart on the detached
@@ -24,6 +24,19 @@ pub(super) struct CriticSideLosses {
     pub(super) re: Option<Tensor<1>>,
     /// The curiosity models' own loss (ICM, FICM, the predictor; none for Eq. 13).
     pub(super) curiosity: Option<Tensor<1>>,
+    /// The Bellman target `L_Q` regresses on, `[B, 1]`, detached (the gradient
+    /// diagnostics recompute `L_Q` against it).
+    pub(super) target: Tensor<2>,
+    /// `|y - (Q1 + Q2) / 2|` of the first view, `[B]`, detached.
+    pub(super) td_abs: Tensor<1>,
+}
+
+/// `L_Q` and the absolute TD error of its first view.
+pub(super) struct QLoss {
+    /// `L_Q`.
+    pub(super) loss: Tensor<1>,
+    /// `|y - (Q1 + Q2) / 2|` on the first view, `[B]`, detached.
+    pub(super) td_abs: Tensor<1>,
 }
 
 impl CriticSideLosses {
@@ -56,6 +69,8 @@ pub(super) struct Rewards {
     pub(super) total: Tensor<2>,
     /// The mean bonus `r^i` (`[1]`, on the device), when there is a curiosity.
     pub(super) intrinsic_mean: Option<Tensor<1>>,
+    /// Each sample's bonus `r^i`, `[B]`, detached, when there is a curiosity.
+    pub(super) bonus: Option<Tensor<1>>,
     /// The curiosity models' own loss.
     pub(super) curiosity_loss: Option<Tensor<1>>,
 }
@@ -79,6 +94,7 @@ impl Agent {
             return Rewards {
                 total: batch.reward.clone(),
                 intrinsic_mean: None,
+                bonus: None,
                 curiosity_loss: None,
             };
         };
@@ -88,7 +104,8 @@ impl Agent {
             .bonus(errors.raw.detach(), batch.reward_abs_max, env_step);
         Rewards {
             total: batch.reward.clone() + bonus.clone().reshape([b, 1]),
-            intrinsic_mean: Some(bonus.mean()),
+            intrinsic_mean: Some(bonus.clone().mean()),
+            bonus: Some(bonus.detach()),
             curiosity_loss: errors.loss,
         }
     }
@@ -103,48 +120,76 @@ impl Agent {
         // L_Q: clipped double Q against the momentum critic, averaged over DrQ's views.
         let mut next = vec![NextStates {
             target: l.next_target.state.clone(),
-            online: l.next_online.state.clone(),
+            online: l.next_actor.clone(),
         }];
         next.extend(l.extra_next.iter().map(|v| NextStates {
             target: v.target.clone(),
             online: v.online.clone(),
         }));
-        let target_q = self.critic_target(&next, &rewards.total, &batch.not_done);
+        let target = self.critic_target(&next, &rewards.total, &batch.not_done);
         let states = [vec![l.online.state.clone()], l.q_states.clone()].concat();
-        let q = self.q_loss(&states, &batch.action, target_q);
-        let aux = &self.auxiliary;
+        let q = self.q_loss(&states, &batch.action, target.clone());
         CriticSideLosses {
-            q,
-            // L_tran (motion), L_con (appearance), L_re (state).
-            tran: aux.transition.as_ref().map(|t| {
-                let target = match self.config.transition_target {
-                    TransitionTarget::Momentum => l.next_target.motion.clone(),
-                    TransitionTarget::Online => l.next_online.motion.clone(),
-                };
-                t.loss(l.online.motion.clone(), batch.action.clone(), target)
-            }),
-            con: aux
-                .contrastive
-                .as_ref()
-                .map(|c| match self.config.contrastive_pairing {
-                    ContrastivePairing::CleanAnchor => c.anchored_loss(
-                        l.online.appearance.clone(),
-                        self.key_features(batch),
-                        self.clean_key_features(batch),
-                    ),
-                    ContrastivePairing::AugmentedViews => {
-                        c.loss(self.query_features(batch), self.key_features(batch))
-                    }
-                }),
-            re: aux.reward.as_ref().map(|r| {
-                r.loss(
-                    l.online.state.clone(),
-                    batch.action.clone(),
-                    batch.reward.clone(),
-                )
-            }),
+            q: q.loss,
+            tran: self.transition_term(batch, &l.online, l),
+            con: self.contrastive_term(batch, &l.online),
+            re: self.reward_term(batch, &l.online),
             curiosity: rewards.curiosity_loss,
+            target,
+            td_abs: q.td_abs,
         }
+    }
+
+    /// `L_tran` (Eq. 2) of the online motion feature in `online`, when on.
+    pub(super) fn transition_term(
+        &self,
+        batch: &BatchTensors,
+        online: &EncoderOutput,
+        l: &Latents,
+    ) -> Option<Tensor<1>> {
+        self.auxiliary.transition.as_ref().map(|t| {
+            let target = match self.config.transition_target {
+                TransitionTarget::Momentum => l.next_target.motion.clone(),
+                TransitionTarget::Online => l.next_online.motion.clone(),
+            };
+            t.loss(online.motion.clone(), batch.action.clone(), target)
+        })
+    }
+
+    /// `L_con` (Eq. 3) of the online appearance feature in `online`, when on.
+    pub(super) fn contrastive_term(
+        &self,
+        batch: &BatchTensors,
+        online: &EncoderOutput,
+    ) -> Option<Tensor<1>> {
+        self.auxiliary
+            .contrastive
+            .as_ref()
+            .map(|c| match self.config.contrastive_pairing {
+                ContrastivePairing::CleanAnchor => c.anchored_loss(
+                    online.appearance.clone(),
+                    self.key_features(batch),
+                    self.clean_key_features(batch),
+                ),
+                ContrastivePairing::AugmentedViews => {
+                    c.loss(self.query_features(batch), self.key_features(batch))
+                }
+            })
+    }
+
+    /// `L_re` (Eq. 7) of the online state in `online`, when on.
+    pub(super) fn reward_term(
+        &self,
+        batch: &BatchTensors,
+        online: &EncoderOutput,
+    ) -> Option<Tensor<1>> {
+        self.auxiliary.reward.as_ref().map(|r| {
+            r.loss(
+                online.state.clone(),
+                batch.action.clone(),
+                batch.reward.clone(),
+            )
+        })
     }
 }
 
@@ -183,10 +228,20 @@ impl Agent {
         states: &[Tensor<2>],
         action: &Tensor<2>,
         target: Tensor<2>,
-    ) -> Tensor<1> {
+    ) -> QLoss {
+        let td_abs = |q1: Tensor<2>, q2: Tensor<2>| {
+            let [b, _] = q1.dims();
+            (target.clone() - (q1 + q2).mul_scalar(0.5))
+                .detach()
+                .abs()
+                .reshape([b])
+        };
         if let [state] = states {
             let (q1, q2) = self.critic.taken(state.clone(), action.clone());
-            return mse(q1, target.clone()) + mse(q2, target);
+            return QLoss {
+                td_abs: td_abs(q1.clone(), q2.clone()),
+                loss: mse(q1, target.clone()) + mse(q2, target),
+            };
         }
         let b = action.dims()[0];
         let views = states.len();
@@ -203,7 +258,10 @@ impl Agent {
                 + mse(q2.clone().narrow(0, i * b, b), target.clone());
             errors.mul_scalar(weights[i])
         };
-        (1..views).fold(view_loss(0), |sum, i| sum + view_loss(i))
+        QLoss {
+            loss: (1..views).fold(view_loss(0), |sum, i| sum + view_loss(i)),
+            td_abs: td_abs(q1.clone().narrow(0, 0, b), q2.clone().narrow(0, 0, b)),
+        }
     }
 }
 

@@ -5,6 +5,7 @@ mod auxiliary;
 mod baseline_checks;
 mod batch;
 mod device_reads;
+pub mod diagnostics;
 mod fingerprint;
 mod finite;
 mod heads;
@@ -23,13 +24,14 @@ pub use snapshot::{AgentSnapshot, SnapshotError};
 
 use crate::adam::{FusedAdam, Moments};
 use crate::config::EncoderSettings;
-use crate::config::{ActorState, AgentConfig, ConfigError};
+use crate::config::{ActorHead, ActorState, AgentConfig, ConfigError};
 use crate::temperature::Temperature;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
 use heads::{CriticHead, PolicyHead};
-use latents::{Encoder, Encoders};
+use latents::Encoders;
+use logged::Stat;
 use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
 use simoun_losses::{
@@ -38,7 +40,8 @@ use simoun_losses::{
 };
 use simoun_nn::{
     ActorConfig, CategoricalActorConfig, DiscreteTwinCriticConfig, DualPathConfig,
-    EarlyFusionConfig, EncoderArchitecture, PixelEncoder, SinglePathConfig, TwinCriticConfig,
+    EarlyFusionConfig, EncoderArchitecture, FeatureHead, PixelEncoder, SinglePathConfig,
+    TwinCriticConfig,
 };
 
 /// The losses of one update, as read for the non-finite guard (for the training log;
@@ -67,6 +70,10 @@ pub struct Agent {
     critic: CriticHead,
     target_critic: CriticHead,
     actor: PolicyHead,
+    /// The actor's own feature head on the critic encoder's conv map (`actor_head =
+    /// "own"`, DrQ), trained by the actor's loss alone; `None` when the actor reads the
+    /// critic's state.
+    actor_features: Option<FeatureHead>,
     temperature: Temperature,
     auxiliary: Auxiliary,
     intrinsic: DeviceIntrinsicScale,
@@ -75,6 +82,7 @@ pub struct Agent {
     critic_optim: ModuleOptimizer,
     encoder_optim: ModuleOptimizer,
     actor_optim: ModuleOptimizer,
+    actor_features_optim: ModuleOptimizer,
     alpha_optim: ModuleOptimizer,
     aux_optim: ModuleOptimizer,
     updates: u64,
@@ -190,10 +198,11 @@ impl Agent {
             ),
         };
         let h = config.aux_hidden_dim;
-        Ok(Self {
+        let mut agent = Self {
             target_critic: critic.clone().no_grad(),
             critic,
             actor,
+            actor_features: None,
             temperature: Temperature::new(config.init_temperature, device),
             auxiliary: Auxiliary {
                 transition: (pixels && config.losses.transition).then(|| {
@@ -232,6 +241,7 @@ impl Agent {
             critic_optim: adam(config.adam_beta1),
             encoder_optim: adam(config.adam_beta1),
             actor_optim: adam(config.adam_beta1),
+            actor_features_optim: adam(config.adam_beta1),
             alpha_optim: adam(config.alpha_beta1),
             aux_optim: adam(config.adam_beta1),
             encoders,
@@ -240,7 +250,13 @@ impl Agent {
             updates: 0,
             rng: ChaCha12Rng::seed_from_u64(seed ^ 0x5eed),
             config,
-        })
+        };
+        // Drawn after every other module, so that the others start as they do without it.
+        if agent.config.actor_head == ActorHead::Own {
+            let head = agent.encoder().and_then(PixelEncoder::feature_head);
+            agent.actor_features = head.map(|h| h.fresh_like(device));
+        }
+        Ok(agent)
     }
 
     /// The configuration.
@@ -280,16 +296,18 @@ impl Agent {
         let latents = self.latents(batch);
         let rewards = self.rewards(batch, &latents, env_step);
         let intrinsic_reward = rewards.intrinsic_mean.clone();
+        let bonus = rewards.bonus.clone();
         let losses = self.critic_side_losses(batch, &latents, rewards);
         let values = losses.read();
         self.refuse_nonfinite(&values, false)?;
+        self.record_diagnostics(batch, &latents, &losses, bonus);
         self.step_critic_side(&losses);
         let actor_loss = if self.updates.is_multiple_of(self.config.actor_update_every) {
             let state = match self.config.actor_state {
-                ActorState::ReEncoded => self.encode(batch.obs.clone(), Encoder::OnlineUntracked),
-                ActorState::BeforeCriticStep => latents.online,
+                ActorState::ReEncoded => self.actor_input(batch.obs.clone(), true),
+                ActorState::BeforeCriticStep => latents.online.state.detach(),
             };
-            Some(self.step_actor_and_alpha(state.state.detach())?)
+            Some(self.step_actor_and_alpha(state)?)
         } else {
             None
         };
@@ -298,13 +316,14 @@ impl Agent {
         }
         self.updates += 1;
         let beta = self.encoders.as_ref().and_then(|e| e.online.beta_tensor());
-        self.logged
-            .add([Some(self.temperature.alpha()), beta, intrinsic_reward]);
+        self.logged.add(Stat::Alpha, Some(self.temperature.alpha()));
+        self.logged.add(Stat::Beta, beta);
+        self.logged.add(Stat::IntrinsicReward, intrinsic_reward);
         Ok(Self::stats(&values, actor_loss))
     }
 
-    /// The means of alpha, beta and the intrinsic bonus over the updates since the last
-    /// call, in one read from the device: call it when a log row is written.
+    /// The means of alpha, beta, the intrinsic bonus and the diagnostics over the updates
+    /// since the last call, in one read from the device: call it when a log row is written.
     pub fn take_logged_means(&mut self) -> LoggedMeans {
         self.logged.take()
     }
@@ -344,7 +363,7 @@ impl Agent {
     /// backward, and every sweep walks all it keeps, so recorded actions slowed each
     /// update more the longer a run went (issue 17).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
-        let state = self.encode(obs, Encoder::OnlineUntracked).state;
+        let state = self.actor_input(obs, false);
         device_reads::read_floats(self.untracked_action(state, deterministic))
     }
 }
@@ -399,6 +418,8 @@ mod tests {
     /// actor itself does record: the test would see a return of the slow-down.
     #[test]
     fn acting_records_no_autodiff_graph() {
+        // Agents reseed the process-wide device generator, which other tests replay.
+        let _turn = baseline_checks::rng_turn();
         let device = Device::flex().autodiff();
         for agent in [
             Agent::new(AgentConfig::state_sac(), 5, 2, &device, 0).unwrap(),

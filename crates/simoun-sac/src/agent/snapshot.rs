@@ -220,13 +220,22 @@ impl Agent {
             modules.push(encoder_bytes("encoder", &e.online)?);
             modules.push(encoder_bytes("target_encoder", &e.target)?);
         }
-        let optimizers = vec![
+        if let Some(head) = &self.actor_features {
+            modules.push(module_bytes("actor_features", head)?);
+        }
+        let mut optimizers = vec![
             optimizer_bytes("critic", &self.critic_optim)?,
             optimizer_bytes("encoder", &self.encoder_optim)?,
             optimizer_bytes("actor", &self.actor_optim)?,
             optimizer_bytes("alpha", &self.alpha_optim)?,
             optimizer_bytes("aux", &self.aux_optim)?,
         ];
+        if self.actor_features.is_some() {
+            optimizers.push(optimizer_bytes(
+                "actor_features",
+                &self.actor_features_optim,
+            )?);
+        }
         Ok(AgentSnapshot {
             modules,
             optimizers,
@@ -261,6 +270,11 @@ impl Agent {
         self.actor_optim = load_optimizer(o, "actor", self.actor_optim.clone())?;
         self.alpha_optim = load_optimizer(o, "alpha", self.alpha_optim.clone())?;
         self.aux_optim = load_optimizer(o, "aux", self.aux_optim.clone())?;
+        if let Some(head) = self.actor_features.take() {
+            self.actor_features = Some(load_module(m, "actor_features", head)?);
+            let optim = self.actor_features_optim.clone();
+            self.actor_features_optim = load_optimizer(o, "actor_features", optim)?;
+        }
         if let Ok(bytes) = find(&s.generators, "augmentation") {
             self.rng = generator_from_bytes(bytes)?;
         }

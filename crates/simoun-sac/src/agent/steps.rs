@@ -31,6 +31,9 @@ impl Agent {
         // The critic only passes the gradient on to the action: its own weight gradients
         // would be dropped, so they are not computed.
         let objective = self.policy_objective(state, alpha);
+        let entropy = objective.log_prob.clone().mean().neg();
+        self.logged
+            .add(super::logged::Stat::PolicyEntropy, Some(entropy));
         let actor_loss = objective.loss;
         let alpha_loss = self
             .temperature
@@ -44,6 +47,11 @@ impl Agent {
         self.actor = self
             .actor_optim
             .step(self.config.actor_lr, self.actor.clone(), g);
+        if let Some(head) = self.actor_features.take() {
+            let g = GradientsParams::from_module(&mut grads, &head);
+            let lr = self.config.actor_lr;
+            self.actor_features = Some(self.actor_features_optim.step(lr, head, g));
+        }
         let g = GradientsParams::from_module(&mut grads, &self.temperature);
         self.temperature = self
             .alpha_optim
