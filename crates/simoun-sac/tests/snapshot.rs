@@ -39,6 +39,7 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     let mut c = Agent::new(config, 0, 2, &device, 99).unwrap();
     c.restore(&without).unwrap();
     assert_eq!(b.updates(), 3);
+    assert_eq!(a.weights_fingerprint(), b.weights_fingerprint());
     let probe = a.obs_tensor_pixels(&vec![90u8; 3 * 3 * 32 * 32], [1, 3, 3, 32, 32]);
     assert_eq!(
         a.act(probe.clone(), true),
@@ -61,6 +62,13 @@ fn a_restored_snapshot_continues_exactly_like_the_original() {
     device.seed(7);
     let sb = b.update(&bb, 3).expect("finite losses");
     assert_eq!(sa, sb, "augmented views, weights and moments all continue");
+    // Bit for bit, every module (the auxiliary heads' Adam state included: a fresh agent's
+    // lazily made parameters once lost it, issue 44).
+    assert_eq!(
+        a.weights_fingerprint(),
+        b.weights_fingerprint(),
+        "every weight after a step"
+    );
     let bc = c.pixel_batch(
         &common::pixels(&obs, &obs, &action, &[0.5; 4], &[1.0; 4], shape),
         [shape[3], shape[4]],

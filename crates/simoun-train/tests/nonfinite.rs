@@ -74,10 +74,17 @@ fn skip_update_drops_nonfinite_updates_and_finishes() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "the run finishes: {stderr}");
     let train = std::fs::read_to_string(dir.join("train.csv")).unwrap_or_default();
+    let header: Vec<&str> = train
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .collect();
+    let at = header.iter().position(|h| *h == "skipped_updates").unwrap();
     let skipped: u64 = train
         .lines()
         .skip(1)
-        .map(|l| l.rsplit(',').next().unwrap().parse::<u64>().unwrap())
+        .map(|l| l.split(',').nth(at).unwrap().parse::<u64>().unwrap())
         .sum();
     assert!(
         skipped > 0,
