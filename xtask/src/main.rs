@@ -5,6 +5,7 @@
 
 mod aggregates;
 mod collect;
+mod diagnostics;
 mod experiment;
 mod fonts;
 mod plot;

@@ -5,6 +5,7 @@
 //! code versions. A run short of a reporting point is shown as such, never dropped.
 
 use crate::aggregates;
+use crate::diagnostics::{self, TrainLog};
 use crate::experiment::{Experiment, run_dir};
 use crate::fonts;
 use crate::plot::{Curve, EvalPoint, EvalRow, draw_on, modes, read_eval_rows, write_png};
@@ -63,6 +64,8 @@ struct RunRecord {
     versions: Vec<String>,
     reached: Option<u64>,
     cost: RunCost,
+    /// `train.csv`'s diagnostics (empty without the file).
+    train_log: TrainLog,
 }
 
 impl RunRecord {
@@ -99,6 +102,7 @@ impl RunRecord {
             .and_then(|t| t.lines().skip(1).filter_map(first_number).max());
         let reached = evals.iter().map(|e| e.step).max().max(trained);
         let cost = RunCost::read(&dir, train.as_deref())?;
+        let train_log = train.as_deref().map(TrainLog::parse).unwrap_or_default();
         Ok(Self {
             variant: variant.into(),
             task: task.into(),
@@ -110,6 +114,7 @@ impl RunRecord {
             versions,
             reached,
             cost,
+            train_log,
         })
     }
 
@@ -577,6 +582,12 @@ pub fn run(root: &Path, args: &ReportArgs) -> Result<()> {
         )?;
     }
     cost_section(&mut md, &runs, &variants, experiment.env_steps)?;
+    let logs: Vec<(&str, &TrainLog)> = runs
+        .iter()
+        .map(|r| (r.variant.as_str(), &r.train_log))
+        .collect();
+    let window = experiment.eval_every.unwrap_or(experiment.env_steps);
+    diagnostics::section(&mut md, &logs, &variants, &experiment.report_at, window)?;
     writeln!(md, "## Learning curves\n")?;
     for task in &experiment.tasks {
         for mode in &eval_modes {
@@ -846,6 +857,7 @@ mod tests {
             versions: Vec::new(),
             reached: steps.last().map(|s| s.0),
             cost: RunCost::default(),
+            train_log: TrainLog::default(),
         }
     }
 
