@@ -85,6 +85,9 @@ const BAD: &[(&str, &[&str])] = &[
     ("agent.contrastive_similarity", &["\"cosine\""]),
     ("agent.contrastive_pairing", &["\"clean\""]),
     ("agent.actor_state", &["\"after\""]),
+    ("agent.actor_head", &["\"shared\"", "1"]),
+    ("agent.structure_diagnostics_every", &["-1", "\"often\""]),
+    ("agent.gradient_diagnostics_every", &["-1", "1.5"]),
     ("agent.augmentation", &["\"crop-and-conv\"", "0"]),
     ("agent.curiosity", &["\"rnd\""]),
     ("agent.curiosity_scale", &["\"max\""]),
@@ -146,6 +149,9 @@ fn every_key() -> BTreeSet<String> {
             "agent.encoder.interaction_outer=\"mean\"".into(),
             "agent.encoder.interaction_axis=\"queries\"".into(),
             "eval_epsilon=0.05".into(),
+            "agent.actor_head=\"own\"".into(),
+            "agent.structure_diagnostics_every=7".into(),
+            "agent.gradient_diagnostics_every=7".into(),
         ])
         .unwrap();
     let mut keys = BTreeSet::new();
