@@ -251,12 +251,36 @@ fn drq_actor_reads_a_head_of_its_own_on_the_critics_conv_map() {
     let critic_state = agent
         .encode(obs.clone(), super::latents::Encoder::OnlineUntracked)
         .state;
-    let actor_state = agent.actor_input(obs.clone(), false);
+    let actor_state = agent.actor_input(obs.clone());
     assert!(max_abs_diff(critic_state, actor_state.clone()) > 1e-3);
     let e = agent.encoder().unwrap();
     let head = agent.actor_features.as_ref().unwrap();
     let direct = head.forward(e.head_input(obs.clone()).unwrap());
-    assert!(max_abs_diff(actor_state, direct) < 1e-6);
+    assert!(max_abs_diff(actor_state, direct.clone()) < 1e-6);
+    // The actor's loss samples at the own head and scores at the critic's state (DrQ's
+    // `self.critic(obs, action, detach_encoder=True)`), not at the actor's features.
+    let states = agent.policy_states(obs.clone());
+    let critic_state = agent
+        .encode(obs.clone(), super::latents::Encoder::OnlineUntracked)
+        .state;
+    assert!(max_abs_diff(states.critic.clone(), critic_state.clone()) < 1e-6);
+    assert!(max_abs_diff(states.actor.clone(), direct.clone()) < 1e-6);
+    let alpha = agent.temperature.alpha().detach().reshape([1, 1]);
+    device.seed(21);
+    let loss = agent.policy_objective(states, alpha.clone()).loss;
+    device.seed(21);
+    let (PolicyHead::Gaussian(actor), CriticHead::Continuous(critic)) =
+        (&agent.actor, &agent.critic)
+    else {
+        panic!("a continuous agent");
+    };
+    let pi = actor.sample(direct.clone());
+    let (q1, q2) = critic.forward(critic_state, pi.action);
+    let want = (pi.log_prob * alpha - q1.min_pair(q2)).mean();
+    assert!(
+        max_abs_diff(loss, want) < 1e-5,
+        "L_pi scores at the critic's state"
+    );
     // Update 0 steps the critic side and the actor; update 1 the critic side alone.
     let (own_0, encoder_0) = (own(&agent), encoder(&agent));
     let t = agent.pixel_batch(&batch, [24, 24]);

@@ -346,9 +346,9 @@ mod tests {
         // The critic side's step, then the policy's entropy at its step, as the update
         // takes them (nothing above drew from the device's generator since the target).
         twin.step_critic_side(&losses);
-        let state = twin.actor_input(batch.obs.clone(), true);
+        let states = twin.policy_states(batch.obs.clone());
         let alpha = twin.temperature.alpha().detach().reshape([1, 1]);
-        let log_prob = read_floats(twin.policy_objective(state, alpha).log_prob);
+        let log_prob = read_floats(twin.policy_objective(states, alpha).log_prob);
         let entropy = -log_prob.iter().map(|&x| f64::from(x)).sum::<f64>() / b as f64;
         // The agent's own update, from the same draws.
         device.seed(9);

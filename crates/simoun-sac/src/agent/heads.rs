@@ -36,6 +36,28 @@ impl CriticHead {
     }
 }
 
+/// The states the actor's step reads for one batch of observations, both detached from
+/// the encoder: the actor's input, and the critic's state at which `Q(s, a)` scores the
+/// actor's actions. The same tensor unless the actor has a head of its own
+/// (`actor_head = "own"`, DrQ: `self.critic(obs, action, detach_encoder=True)` reads the
+/// critic's encoder while the actor reads its own).
+pub(super) struct PolicyStates {
+    /// What the actor reads (recorded through its own head, when it has one).
+    pub(super) actor: Tensor<2>,
+    /// The critic's state.
+    pub(super) critic: Tensor<2>,
+}
+
+impl PolicyStates {
+    /// One state for both (the actor reads the critic's state).
+    pub(super) fn shared(state: Tensor<2>) -> Self {
+        Self {
+            actor: state.clone(),
+            critic: state,
+        }
+    }
+}
+
 /// What the actor's and the temperature's losses read at a batch of states.
 pub(super) struct PolicyObjective {
     /// `L_pi` (Eq. 11): `E[alpha log pi(a|s) - min Q(s, a)]`.
@@ -86,12 +108,21 @@ impl Agent {
         }
     }
 
-    /// `L_pi` and the temperature's log-probability at the detached `state`; the critic
-    /// passes gradients to the actor only.
-    pub(super) fn policy_objective(&self, state: Tensor<2>, alpha: Tensor<2>) -> PolicyObjective {
+    /// `L_pi` and the temperature's log-probability at the detached `states` (the actor
+    /// samples at its input, the critic scores at its state); the critic passes gradients
+    /// to the actor only.
+    pub(super) fn policy_objective(
+        &self,
+        states: PolicyStates,
+        alpha: Tensor<2>,
+    ) -> PolicyObjective {
+        let PolicyStates {
+            actor: actor_state,
+            critic: state,
+        } = states;
         match (&self.actor, &self.critic) {
             (PolicyHead::Gaussian(actor), CriticHead::Continuous(critic)) => {
-                let pi = actor.sample(state.clone());
+                let pi = actor.sample(actor_state);
                 let (q1, q2) = critic.clone().no_grad().forward(state, pi.action);
                 PolicyObjective {
                     loss: (pi.log_prob.clone() * alpha - q1.min_pair(q2)).mean(),
@@ -99,7 +130,7 @@ impl Agent {
                 }
             }
             (PolicyHead::Categorical(actor), CriticHead::Discrete(critic)) => {
-                let pi = actor.sample(state.clone());
+                let pi = actor.sample(actor_state);
                 let (q1, q2) = critic.clone().no_grad().forward(state);
                 let inside = pi.log_probs.clone() * alpha - q1.min_pair(q2).detach();
                 PolicyObjective {

@@ -1,5 +1,6 @@
 //! The encoder passes of one update, all on clean frames except L_con's augmented views.
 
+use super::heads::PolicyStates;
 use super::{Agent, BatchTensors};
 use burn::module::Module;
 use burn::tensor::Tensor;
@@ -89,7 +90,7 @@ impl Agent {
             .iter()
             .map(|view| NextStates {
                 target: self.encode(view.clone(), Encoder::Target).state.detach(),
-                online: self.actor_input(view.clone(), false),
+                online: self.actor_input(view.clone()),
             })
             .collect();
         Latents {
@@ -103,10 +104,9 @@ impl Agent {
         }
     }
 
-    /// What the actor reads at `obs`, detached from the encoder: the critic's state, or
-    /// (`actor_head = "own"`) the actor's own head on the conv map, recorded through that
-    /// head when `train_head` (the actor's step) and untracked otherwise.
-    pub(super) fn actor_input(&self, obs: Tensor<5>, train_head: bool) -> Tensor<2> {
+    /// What the actor reads at `obs` when acting or choosing the next action, untracked:
+    /// the critic's state, or (`actor_head = "own"`) the actor's own head on the conv map.
+    pub(super) fn actor_input(&self, obs: Tensor<5>) -> Tensor<2> {
         match (&self.actor_features, &self.encoders) {
             (Some(head), Some(e)) => {
                 let map = e
@@ -114,15 +114,32 @@ impl Agent {
                     .clone()
                     .no_grad()
                     .head_input(obs)
-                    .expect("actor_head = own is validated to have a single-path encoder")
-                    .detach();
-                if train_head {
-                    head.forward(map)
-                } else {
-                    head.clone().no_grad().forward(map)
-                }
+                    .expect("actor_head = own is validated to have a single-path encoder");
+                head.clone().no_grad().forward(map)
             }
             _ => self.encode(obs, Encoder::OnlineUntracked).state.detach(),
+        }
+    }
+
+    /// What the actor's step reads at `obs`, by the encoder as the critic's step left it:
+    /// the critic's state, detached, for both; or (`actor_head = "own"`) the actor's own
+    /// head, recorded, on the detached conv map of the same encoder pass, and the
+    /// critic's state at which `Q` scores its actions.
+    pub(super) fn policy_states(&self, obs: Tensor<5>) -> PolicyStates {
+        match (&self.actor_features, &self.encoders) {
+            (Some(head), Some(e)) => {
+                let (out, map) = e
+                    .online
+                    .clone()
+                    .no_grad()
+                    .forward_with_head_input(obs)
+                    .expect("actor_head = own is validated to have a single-path encoder");
+                PolicyStates {
+                    actor: head.forward(map.detach()),
+                    critic: out.state.detach(),
+                }
+            }
+            _ => PolicyStates::shared(self.actor_input(obs)),
         }
     }
 

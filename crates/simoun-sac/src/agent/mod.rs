@@ -303,11 +303,13 @@ impl Agent {
         self.record_diagnostics(batch, &latents, &losses, bonus);
         self.step_critic_side(&losses);
         let actor_loss = if self.updates.is_multiple_of(self.config.actor_update_every) {
-            let state = match self.config.actor_state {
-                ActorState::ReEncoded => self.actor_input(batch.obs.clone(), true),
-                ActorState::BeforeCriticStep => latents.online.state.detach(),
+            let states = match self.config.actor_state {
+                ActorState::ReEncoded => self.policy_states(batch.obs.clone()),
+                ActorState::BeforeCriticStep => {
+                    heads::PolicyStates::shared(latents.online.state.detach())
+                }
             };
-            Some(self.step_actor_and_alpha(state)?)
+            Some(self.step_actor_and_alpha(states)?)
         } else {
             None
         };
@@ -363,7 +365,7 @@ impl Agent {
     /// backward, and every sweep walks all it keeps, so recorded actions slowed each
     /// update more the longer a run went (issue 17).
     pub fn act(&self, obs: Tensor<5>, deterministic: bool) -> Vec<f32> {
-        let state = self.actor_input(obs, false);
+        let state = self.actor_input(obs);
         device_reads::read_floats(self.untracked_action(state, deterministic))
     }
 }
@@ -429,7 +431,7 @@ mod tests {
             let alpha = Tensor::<2>::ones([1, 1], &device);
             assert!(
                 agent
-                    .policy_objective(state.clone(), alpha.clone())
+                    .policy_objective(heads::PolicyStates::shared(state.clone()), alpha.clone())
                     .loss
                     .is_tracked(),
                 "the actor's parameters are tracked, so its loss records"

@@ -3,6 +3,7 @@
 use super::Agent;
 use super::device_reads::read_floats;
 use super::finite::NonFiniteLoss;
+use super::heads::PolicyStates;
 use super::losses::CriticSideLosses;
 use crate::soft_update::soft_update;
 use burn::optim::GradientsParams;
@@ -26,11 +27,14 @@ impl Agent {
 
     /// `L_pi` (Eq. 11) and the temperature loss on the state detached from the encoder:
     /// a step of the actor and of alpha, unless either is not finite. Returns `L_pi`.
-    pub(super) fn step_actor_and_alpha(&mut self, state: Tensor<2>) -> Result<f32, NonFiniteLoss> {
+    pub(super) fn step_actor_and_alpha(
+        &mut self,
+        states: PolicyStates,
+    ) -> Result<f32, NonFiniteLoss> {
         let alpha = self.temperature.alpha().detach().reshape([1, 1]);
         // The critic only passes the gradient on to the action: its own weight gradients
         // would be dropped, so they are not computed.
-        let objective = self.policy_objective(state, alpha);
+        let objective = self.policy_objective(states, alpha);
         let entropy = objective.log_prob.clone().mean().neg();
         self.logged
             .add(super::logged::Stat::PolicyEntropy, Some(entropy));
