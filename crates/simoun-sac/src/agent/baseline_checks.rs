@@ -37,7 +37,8 @@ fn baseline(rl: RlAugmentation, views: usize, size: usize) -> AgentConfig {
     c
 }
 
-fn random_batch(b: usize, side: usize, seed: u64) -> Batch<u8> {
+/// A batch of `b` stacks of three `side` x `side` frames, its bytes a hash of `seed`.
+pub(super) fn random_batch(b: usize, side: usize, seed: u64) -> Batch<u8> {
     let n = b * 3 * 3 * side * side;
     let byte = |i: usize| ((i as u64 * 2654435761 + seed * 97) % 251) as u8;
     Batch {

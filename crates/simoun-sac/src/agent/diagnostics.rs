@@ -172,7 +172,6 @@ mod tests {
     use crate::config::AgentConfig;
     use burn::tensor::Device;
     use simoun_nn::PixelEncoder;
-    use simoun_replay::Batch;
 
     fn close(got: Option<f32>, want: f64, what: &str) {
         let got = f64::from(got.unwrap_or_else(|| panic!("{what}: not logged")));
@@ -272,18 +271,7 @@ mod tests {
         config.structure_diagnostics_every = 1;
         config.gradient_diagnostics_every = 1;
         let (b, side) = (6, 24);
-        let n = b * 3 * 3 * side * side;
-        let byte = |i: usize| ((i as u64 * 2_654_435_761) % 251) as u8;
-        let host = Batch {
-            size: b,
-            stack: 3,
-            frame_len: 3 * side * side,
-            obs: (0..n).map(byte).collect(),
-            action: (0..b * 2).map(|i| (i as f32 * 0.37).sin()).collect(),
-            reward: (0..b).map(|i| i as f32 * 0.1).collect(),
-            next_obs: (0..n).map(|i| byte(i * 3 + 7)).collect(),
-            not_done: vec![1.0; b],
-        };
+        let host = super::super::baseline_checks::random_batch(b, side, 2);
         let mut agent = Agent::new(config.clone(), 0, 2, &device, 4).unwrap();
         let mut twin = Agent::new(config, 0, 2, &device, 4).unwrap();
         let batch = agent.pixel_batch(&host, [side, side]);
