@@ -514,13 +514,15 @@ impl AgentConfig {
             if !single_path {
                 return err(
                     "actor_head",
-                    "`own` puts a head on a single-path encoder's conv map (DrQ's actor);                      this agent has no single-path encoder, so use `critic`",
+                    "`own` puts a head on a single-path encoder's conv map (DrQ's actor); \
+                     this agent has no single-path encoder, so use `critic`",
                 );
             }
             if self.actor_state != ActorState::ReEncoded {
                 return err(
                     "actor_head",
-                    "`own` reads the conv map encoded after the critic's step; set                      actor_state = \"re-encoded\" or actor_head = \"critic\"",
+                    "`own` reads the conv map encoded after the critic's step; set \
+                     actor_state = \"re-encoded\" or actor_head = \"critic\"",
                 );
             }
         }
