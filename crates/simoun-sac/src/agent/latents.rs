@@ -5,7 +5,7 @@ use super::{Agent, BatchTensors};
 use burn::module::Module;
 use burn::tensor::Tensor;
 use simoun_losses::CuriosityKind;
-use simoun_nn::{EncoderOutput, PixelEncoder};
+use simoun_nn::{EncoderOutput, FeatureHead, PixelEncoder};
 
 /// The online encoder and its momentum copy.
 pub(super) struct Encoders {
@@ -63,19 +63,9 @@ impl Agent {
             self.auxiliary.curiosity.kind(),
             CuriosityKind::Simoun | CuriosityKind::SimounPredictorR1
         );
-        let (next_online, next_frames, next_actor) = match (&self.actor_features, &self.encoders) {
-            // One trunk pass gives the critic's head and the actor's own their input.
-            (Some(head), Some(e)) => {
-                let (out, map) = e
-                    .online
-                    .clone()
-                    .no_grad()
-                    .forward_with_head_input(batch.next_obs.clone())
-                    .expect("actor_head = own is validated to have a single-path encoder");
-                let actor = head.clone().no_grad().forward(map);
-                (out, None, actor)
-            }
-            _ => {
+        let (next_online, next_frames, next_actor) = match self.own_head_pass(&batch.next_obs) {
+            Some((head, out, map)) => (out, None, head.clone().no_grad().forward(map)),
+            None => {
                 let (out, frames) = self.encode_with_frames(
                     batch.next_obs.clone(),
                     Encoder::OnlineUntracked,
@@ -126,21 +116,28 @@ impl Agent {
     /// head, recorded, on the detached conv map of the same encoder pass, and the
     /// critic's state at which `Q` scores its actions.
     pub(super) fn policy_states(&self, obs: Tensor<5>) -> PolicyStates {
-        match (&self.actor_features, &self.encoders) {
-            (Some(head), Some(e)) => {
-                let (out, map) = e
-                    .online
-                    .clone()
-                    .no_grad()
-                    .forward_with_head_input(obs)
-                    .expect("actor_head = own is validated to have a single-path encoder");
-                PolicyStates {
-                    actor: head.forward(map.detach()),
-                    critic: out.state.detach(),
-                }
-            }
-            _ => PolicyStates::shared(self.actor_input(obs)),
+        match self.own_head_pass(&obs) {
+            Some((head, out, map)) => PolicyStates {
+                actor: head.forward(map.detach()),
+                critic: out.state.detach(),
+            },
+            None => PolicyStates::shared(self.actor_input(obs)),
         }
+    }
+
+    /// With an own actor head (`actor_head = "own"`): that head, and the untracked online
+    /// encoder's output on `obs` with the conv map both heads read, from one trunk pass;
+    /// `None` when the actor reads the critic's state.
+    fn own_head_pass(&self, obs: &Tensor<5>) -> Option<(&FeatureHead, EncoderOutput, Tensor<4>)> {
+        let head = self.actor_features.as_ref()?;
+        let e = self.encoders.as_ref()?;
+        let (out, map) = e
+            .online
+            .clone()
+            .no_grad()
+            .forward_with_head_input(obs.clone())
+            .expect("actor_head = own is validated to have a single-path encoder");
+        Some((head, out, map))
     }
 
     /// The online encoder on `obs` and on the Q loss's further views, in one recorded
